@@ -1,0 +1,53 @@
+"""The pilot remnant of Eq. (21): low-pass filtered Gaussian white noise.
+
+.. math:: n = \\frac{0.2 (3.0 s + 1)}{(1.5 s + 1)(0.4 s + 1)}\\, n_w  \\qquad \\text{Eq. (21)}
+
+The filter is discretised with a zero-order hold on the white-noise samples. Its absolute
+scale does not matter: the simulation scales each run's remnant so that
+``var(n) = r var(u)`` over the measurement window (see :mod:`agents.simulation`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+from numpy.typing import NDArray
+
+__all__ = ["REMNANT_DEN", "REMNANT_NUM", "remnant_filter", "unit_remnant"]
+
+#: Continuous remnant filter of Eq. (21), numerator and denominator in descending powers of s.
+REMNANT_NUM = (0.6, 0.2)
+REMNANT_DEN = tuple(np.polymul([1.5, 1.0], [0.4, 1.0]).tolist())
+
+#: Settling time prepended to every remnant realisation [s] (13 time constants of 1.5 s),
+#: so each run's remnant starts in its stationary state.
+_WARMUP = 20.0
+
+
+def remnant_filter(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Discrete ``(b, a)`` of Eq. (21) (zero-order hold) at sample time ``dt`` [s]."""
+    b, a, _ = scipy.signal.cont2discrete((REMNANT_NUM, REMNANT_DEN), dt, method="zoh")
+    return np.asarray(b, dtype=float).ravel(), np.asarray(a, dtype=float).ravel()
+
+
+def unit_remnant(rng: np.random.Generator, runs: int, samples: int, dt: float) -> NDArray[np.float64]:
+    """Stationary remnant realisations of Eq. (21) driven by unit-variance white noise.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of the white noise ``n_w``.
+    runs, samples : int
+        Number of runs and of samples per run.
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray, shape (samples, runs)
+        One row per time step (the layout the batched pilot consumes step by step).
+    """
+    warm = round(_WARMUP / dt)
+    b, a = remnant_filter(dt)
+    nw = rng.standard_normal((samples + warm, runs))
+    return scipy.signal.lfilter(b, a, nw, axis=0)[warm:]

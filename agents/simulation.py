@@ -1,0 +1,329 @@
+"""Fly pilots through the roll-tracking environment and record :class:`Episode` objects.
+
+:func:`record` flies any policy through the native vector environment and keeps the
+measurement window. :func:`simulate_pilot_model` is the Monte Carlo workhorse for the pilot
+model, built on two facts of the linear loop:
+
+* **Periodic steady state.** The slowest closed-loop mode has a time constant of about 6 s
+  (the semicircular-canal lag ``tau_v2``), so after the experiment's 8.08 s run-in a noise-free
+  run still carries a transient of several percent at the input frequencies. With
+  ``steady_state=True`` (the default) the deterministic, forcing-driven part of every run is
+  flown once with the run-in extended by whole forcing periods until the transient is below
+  ``1e-9`` of the signal (``e^{-t/6 s}``), which puts the window in the periodic steady state
+  without changing the forcing-function phases in it.
+* **Superposition.** With the action inside its bounds the loop is linear, so every signal of
+  a run is ``deterministic part + g * remnant response``. The remnant response of each run is
+  flown with the forcing functions set to zero and a unit-scale remnant; the gain ``g`` of
+  each run then follows in closed form from ``var(g n0) = r var(u_f + g u_n0)`` over the
+  measurement window (``var(u)`` includes the remnant's own closed-loop contribution, as
+  TASK_SPEC asks), so every run has exactly ``var(n) / var(u) = r``. The test suite checks
+  that the superposed signals equal a literal flight of the same run to rounding error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.pilot_model import PilotModelPilot
+from agents.remnant import unit_remnant
+from identification.episode import SIGNALS, Episode
+from identification.multisine import Multisine
+from identification.pilot_model import PilotModelParameters
+from mlid_env.task import TrackingTask
+from mlid_env.vector import RollTrackingVectorEnv
+
+__all__ = [
+    "RemnantRatioError",
+    "iter_pilot_model_chunks",
+    "record",
+    "remnant_gains",
+    "simulate_pilot_model",
+    "steady_state_run_in",
+]
+
+#: Time constant of the slowest closed-loop mode with Table 1 parameters [s] (tau_v2).
+SLOWEST_TIME_CONSTANT = 6.0
+_BLOCK = 256
+
+
+class RemnantRatioError(ValueError):
+    """The requested remnant power ratio cannot be reached in this loop."""
+
+
+def _window_multisine(ms: Multisine, t0: float) -> Multisine:
+    """``ms`` re-expressed with the measurement window's time origin at absolute time ``t0``."""
+    return ms.with_phase(np.mod(ms.phase + ms.omega * t0, 2 * np.pi))
+
+
+def record(
+    task: TrackingTask,
+    policy: Callable[[NDArray[np.float64]], Any],
+    runs: int,
+    *,
+    seed: int | None = None,
+    reset: Callable[[], None] | None = None,
+    keep_n: NDArray[np.float64] | None = None,
+    metadata: dict[str, Any] | None = None,
+    out: dict[str, NDArray[np.float64]] | None = None,
+) -> Episode:
+    """Fly ``policy`` for ``runs`` runs in one vector env and record the measurement window.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The condition to fly.
+    policy : callable
+        Maps observations ``(runs, n_obs)`` to actions ``(runs, 1)`` in [-1, 1].
+    runs : int
+        Number of runs flown at once.
+    seed : int, optional
+        Seed of the environment's reset (random phases, if enabled).
+    reset : callable, optional
+        Called after the environment's reset, e.g. to reset a stateful policy.
+    keep_n : ndarray, optional
+        Remnant ``(total_steps, runs)`` to store in the episode (measurement window).
+    metadata : dict, optional
+        Provenance stored in the episode.
+    out : dict of ndarray, optional
+        Preallocated ``(runs, samples)`` arrays for the signals, filled in place (saves the
+        allocation of fresh memory in Monte Carlo loops).
+    """
+    env = RollTrackingVectorEnv(runs, task=task)
+    obs, _ = env.reset(seed=seed)
+    if reset is not None:
+        reset()
+    n0, nm = task.run_in_steps, task.measurement_steps
+    names = SIGNALS if keep_n is None else (*SIGNALS, "n")
+    if out is None:
+        out = {name: np.empty((runs, nm)) for name in names}
+    # Samples are collected in row blocks and written out block-transposed: contiguous
+    # writes per step and cache-friendly copies into the (runs, samples) arrays.
+    block = min(_BLOCK, nm)
+    rows = {name: np.empty((block, runs)) for name in SIGNALS}
+    if keep_n is not None:
+        rows["n"] = keep_n[n0:]
+    for k in range(task.total_steps):
+        obs, _, _, _, info = env.step(policy(obs))
+        if k >= n0:
+            j = k - n0
+            jb = j % block
+            for name in SIGNALS:
+                rows[name][jb] = info[name]
+            if jb == block - 1 or j == nm - 1:
+                j0 = j - jb
+                for name in SIGNALS:
+                    out[name][:, j0 : j + 1] = rows[name][: jb + 1].T
+                if keep_n is not None:
+                    out["n"][:, j0 : j + 1] = rows["n"][j0 : j + 1].T
+    t0 = n0 * task.dt
+    return Episode(
+        t=task.dt * np.arange(nm),
+        dt=task.dt,
+        target=_window_multisine(task.target, t0),
+        disturbance=_window_multisine(task.disturbance, t0),
+        metadata=metadata or {},
+        **out,
+    )
+
+
+def steady_state_run_in(task: TrackingTask, tolerance: float = 1e-9) -> float:
+    """A run-in [s] of ``task.run_in`` plus whole periods long enough for ``e^{-t/6 s} < tolerance``."""
+    need = -np.log(tolerance) * SLOWEST_TIME_CONSTANT
+    periods = max(0, int(np.ceil((need - task.run_in) / task.target.period)))
+    return task.run_in + periods * task.target.period
+
+
+def remnant_gains(
+    u_f: NDArray[np.float64], u_n0: NDArray[np.float64], n0: NDArray[np.float64], r: float
+) -> NDArray[np.float64]:
+    """Per-run remnant gains ``g`` with ``var(g n0) = r var(u_f + g u_n0)`` (window variances).
+
+    Solves ``a g^2 + b g + c = 0`` with ``a = var(n0) - r var(u_n0)``,
+    ``b = -2 r cov(u_f, u_n0)``, ``c = -r var(u_f)``, taking the positive root.
+
+    Raises
+    ------
+    RemnantRatioError
+        If ``a <= 0``: the remnant alone already gives ``var(n)/var(u) < r``, the largest ratio
+        this loop can reach; the message says that largest value.
+    """
+    uf = u_f - u_f.mean(axis=-1, keepdims=True)
+    un = u_n0 - u_n0.mean(axis=-1, keepdims=True)
+    var_n0 = n0.var(axis=-1)
+    var_un = np.mean(un**2, axis=-1)
+    a = var_n0 - r * var_un
+    if np.any(a <= 0):
+        reach = float(np.min(var_n0 / var_un))
+        raise RemnantRatioError(
+            f"remnant ratio r={r} is not reachable: in this loop the remnant's own closed-loop "
+            f"response limits var(n)/var(u) to below {reach:.3f}"
+        )
+    b = -2 * r * np.mean(uf * un, axis=-1)
+    c = -r * np.mean(uf**2, axis=-1)
+    return (-b + np.sqrt(b**2 - 4 * a * c)) / (2 * a)
+
+
+def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise ValueError(f"runs must be a positive integer; got {runs!r}")
+    if isinstance(remnant_ratio, bool) or not isinstance(remnant_ratio, (int, float, np.floating)):
+        raise TypeError(f"remnant_ratio must be a number; got {remnant_ratio!r}")
+    if not 0.0 <= remnant_ratio <= 0.9:
+        raise ValueError(f"remnant_ratio must be in [0, 0.9]; got {remnant_ratio}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer; got {chunk_size!r}")
+
+
+def iter_pilot_model_chunks(
+    runs: int = 1,
+    *,
+    params: PilotModelParameters | None = None,
+    task: TrackingTask | None = None,
+    remnant_ratio: float = 0.1,
+    seed: int | None = 0,
+    steady_state: bool = True,
+    chunk_size: int = 2000,
+) -> Iterator[Episode]:
+    """Monte Carlo runs of the pilot model, yielded as episodes of at most ``chunk_size`` runs.
+
+    Memory stays at one chunk (about ``6 * chunk_size * samples * 8`` bytes plus the remnant),
+    whatever ``runs`` is. The arguments are those of :func:`simulate_pilot_model`; the chunks
+    concatenated are exactly its result. Each chunk's arrays are fresh (not reused).
+    """
+    _check_args(runs, remnant_ratio, chunk_size)
+    params = params if params is not None else PilotModelParameters()
+    task = dataclasses.replace(task if task is not None else TrackingTask(), motion_cues=True)
+    if task.random_phases:
+        raise ValueError(
+            "the pilot-model Monte Carlo flies identical forcing functions in every run; "
+            "random_phases must be False"
+        )
+
+    def pilot_for(b: int) -> PilotModelPilot:
+        return PilotModelPilot(
+            params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=b
+        )
+
+    # 1. Deterministic part, one run.
+    det_task = dataclasses.replace(task, run_in=steady_state_run_in(task)) if steady_state else task
+    pilot = pilot_for(1)
+    det = record(det_task, pilot, 1, reset=pilot.reset)
+    meta = {
+        "pilot": "pilot_model",
+        "params": params.to_dict(),
+        "remnant_ratio": float(remnant_ratio),
+        "seed": seed,
+        "steady_state": bool(steady_state),
+        "run_in": task.run_in,
+        "dt": task.dt,
+    }
+    nm = task.measurement_steps
+    # 2. Remnant response per run with zero forcing, then 3. the exact per-run scaling.
+    quiet = dataclasses.replace(
+        task, target=task.target.scaled(0.0), disturbance=task.disturbance.scaled(0.0)
+    )
+    rng = np.random.default_rng(seed)
+    for start in range(0, runs, chunk_size):
+        b = min(chunk_size, runs - start)
+        if remnant_ratio == 0:
+            sig = {name: np.repeat(getattr(det, name), b, axis=0) for name in SIGNALS}
+            _check_bounds(sig["u"], task.max_control)
+            yield dataclasses.replace(det, n=np.zeros((b, nm)), metadata=meta, **sig)
+            continue
+        n0 = unit_remnant(rng, b, task.total_steps, task.dt)
+        pilot = pilot_for(b)
+        noise = record(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), keep_n=n0)
+        del n0
+        g = remnant_gains(det.u, noise.u, noise.n, remnant_ratio)[:, None]
+        out = {}
+        for name in (*SIGNALS, "n"):
+            arr = getattr(noise, name).base  # the writable array behind the read-only view
+            assert arr is not None
+            arr *= g
+            if name != "n":
+                arr += getattr(det, name)
+            out[name] = arr
+        _check_bounds(out["u"], task.max_control)
+        yield dataclasses.replace(det, metadata=meta, **out)
+
+
+def simulate_pilot_model(
+    runs: int = 1,
+    *,
+    params: PilotModelParameters | None = None,
+    task: TrackingTask | None = None,
+    remnant_ratio: float = 0.1,
+    seed: int | None = 0,
+    steady_state: bool = True,
+    chunk_size: int = 2000,
+    progress: bool = False,
+) -> Episode:
+    """Monte Carlo runs of the pilot model in the roll-tracking loop (Sec. V.A).
+
+    Parameters
+    ----------
+    runs : int
+        Number of runs (each its own remnant realisation; same forcing and parameters).
+    params : PilotModelParameters, optional
+        Pilot parameters (Table 1).
+    task : TrackingTask, optional
+        The condition; the paper's by default, with ``motion_cues=True`` forced (the
+        vestibular path needs the roll rate).
+    remnant_ratio : float
+        ``r = var(n) / var(u)`` over the measurement window, in [0, 0.9]; exact per run.
+    seed : int or None
+        Seed of the remnant generator (``numpy.random.default_rng``).
+    steady_state : bool
+        Start the deterministic part in the periodic steady state (see module docstring);
+        ``False`` flies the task's own run-in from rest, as the experiment does.
+    chunk_size : int
+        Runs flown at once; see :func:`iter_pilot_model_chunks` to process chunk by chunk.
+    progress : bool
+        Show a tqdm progress bar over runs.
+
+    Returns
+    -------
+    Episode
+        Signals ``(runs, samples)`` of the measurement window, remnant ``n`` included.
+    """
+    _check_args(runs, remnant_ratio, chunk_size)
+    chunks = iter_pilot_model_chunks(
+        runs,
+        params=params,
+        task=task,
+        remnant_ratio=remnant_ratio,
+        seed=seed,
+        steady_state=steady_state,
+        chunk_size=chunk_size,
+    )
+    if runs <= chunk_size:
+        return next(chunks)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=runs, desc="simulate", unit="run")
+    parts: list[Episode] = []
+    for ep in chunks:
+        parts.append(ep)
+        if bar is not None:
+            bar.update(ep.n_runs)
+    if bar is not None:
+        bar.close()
+    first = parts[0]
+    sig = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (*SIGNALS, "n")}
+    return dataclasses.replace(first, **sig)
+
+
+def _check_bounds(u: NDArray[np.float64], max_control: float) -> None:
+    peak = float(np.max(np.abs(u)))
+    if peak > max_control:
+        raise ValueError(
+            f"the control reached |u| = {peak:.3g} beyond max_control = {max_control}: the action "
+            "would be clipped and the loop is no longer linear; raise TrackingTask.max_control"
+        )

@@ -1,0 +1,356 @@
+"""Recorded tracking runs: the :class:`Episode` record and its file formats.
+
+An episode holds the measurement window of one or several runs of the same condition,
+whoever flew them (the pilot model, an RL agent, a person in a simulator). Signals follow the
+paper's vocabulary (Fig. 1):
+
+=======  ======================================================  =============
+name     meaning                                                 unit
+=======  ======================================================  =============
+``t``    time from the start of the measurement window           s
+``ft``   target forcing function                                 rad
+``fd``   disturbance forcing function (at the plant input)        control unit
+``e``    tracking error ``ft - x`` on the compensatory display   rad
+``u``    pilot control signal                                    control unit
+``x``    controlled-element output (roll angle)                  rad
+``n``    remnant (only when known, i.e. simulated)               control unit
+=======  ======================================================  =============
+
+Several runs stack as arrays of shape ``(runs, samples)``; ``t`` is ``(samples,)``.
+
+File formats (chosen by suffix):
+
+* ``.npz`` -- arrays ``t``, ``ft``, ``fd``, ``e``, ``u``, ``x`` (and ``n``), scalar ``dt`` and,
+  when known, the forcing-function definitions as ``target_k``, ``target_amplitude``,
+  ``target_phase``, ``target_period`` (same for ``disturbance_``).
+* ``.mat`` -- MATLAB file with the same variable names (``scipy.io``).
+* ``.csv`` -- one run, header ``t,ft,fd,e,u,x[,n]``; ``dt`` from the ``t`` column.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from identification.multisine import Multisine
+
+__all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
+
+#: Signals every episode has, in file-column order.
+SIGNALS: tuple[str, ...] = ("ft", "fd", "e", "u", "x")
+_SUFFIXES = (".npz", ".csv", ".mat")
+
+
+class EpisodeFormatError(ValueError):
+    """A recorded-episode file or array set does not have the expected content."""
+
+
+def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise EpisodeFormatError(f"signal {name!r} must be numeric; got {type(value).__name__}") from exc
+    if arr.ndim not in (1, 2):
+        raise EpisodeFormatError(
+            f"signal {name!r} must have shape (samples,) or (runs, samples); got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise EpisodeFormatError(f"signal {name!r} contains {bad} NaN or infinite values")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """The measurement window of one or more tracking runs.
+
+    Parameters
+    ----------
+    t : ndarray, shape (samples,)
+        Time [s], uniformly spaced by ``dt``.
+    ft, fd, e, u, x : ndarray, shape (samples,) or (runs, samples)
+        Signals of Fig. 1 (see the module table for units).
+    dt : float
+        Sample time [s].
+    n : ndarray or None
+        Remnant, where known (simulations).
+    target, disturbance : Multisine or None
+        Forcing-function definitions, where known.
+    metadata : dict
+        Free-form JSON-serialisable provenance (pilot, seed, remnant ratio, ...).
+    """
+
+    t: NDArray[np.float64]
+    ft: NDArray[np.float64]
+    fd: NDArray[np.float64]
+    e: NDArray[np.float64]
+    u: NDArray[np.float64]
+    x: NDArray[np.float64]
+    dt: float
+    n: NDArray[np.float64] | None = None
+    target: Multisine | None = None
+    disturbance: Multisine | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = _signal("t", self.t)
+        if t.ndim != 1:
+            raise EpisodeFormatError(f"t must have shape (samples,); got {t.shape}")
+        if isinstance(self.dt, bool) or not isinstance(self.dt, (int, float, np.floating, np.ndarray)):
+            raise EpisodeFormatError(f"dt must be a number of seconds; got {self.dt!r}")
+        dt = float(self.dt)
+        if not np.isfinite(dt) or dt <= 0:
+            raise EpisodeFormatError(f"dt must be positive [s]; got {dt}")
+        if t.size < 2:
+            raise EpisodeFormatError(f"an episode needs at least 2 samples; got {t.size}")
+        if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9 * max(1.0, abs(t[-1]))):
+            raise EpisodeFormatError(
+                f"t must be uniformly spaced by dt={dt} s; got steps between "
+                f"{np.diff(t).min():.6g} and {np.diff(t).max():.6g} s"
+            )
+        names = (*SIGNALS, "n") if self.n is not None else SIGNALS
+        arrays = {name: _signal(name, getattr(self, name)) for name in names}
+        shapes = {name: a.shape for name, a in arrays.items()}
+        if len(set(shapes.values())) != 1:
+            raise EpisodeFormatError(f"signals must all have the same shape; got {shapes}")
+        shape = next(iter(shapes.values()))
+        if shape[-1] != t.size:
+            raise EpisodeFormatError(
+                f"signals have {shape[-1]} samples but t has {t.size}; they must match"
+            )
+        for name, arr in {"t": t, **arrays}.items():
+            # A read-only view, not a copy: Monte Carlo episodes are large (10,000 x 8192).
+            view = arr.view()
+            view.setflags(write=False)
+            object.__setattr__(self, name, view)
+        object.__setattr__(self, "dt", dt)
+        for name in ("target", "disturbance"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Multisine):
+                raise EpisodeFormatError(f"{name} must be a Multisine or None; got {value!r}")
+
+    # ------------------------------------------------------------ structure
+    @property
+    def n_runs(self) -> int:
+        """Number of runs (1 for one-dimensional signals)."""
+        return 1 if self.u.ndim == 1 else int(self.u.shape[0])
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples in the window."""
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        """Window length ``n_samples * dt`` [s]."""
+        return self.n_samples * self.dt
+
+    def signals(self) -> dict[str, NDArray[np.float64]]:
+        """The signal arrays by name (``n`` included when present)."""
+        out = {name: getattr(self, name) for name in SIGNALS}
+        if self.n is not None:
+            out["n"] = self.n
+        return out
+
+    def stacked(self) -> Episode:
+        """This episode with every signal as ``(runs, samples)``."""
+        if self.u.ndim == 2:
+            return self
+        return replace(self, **{k: v[None, :] for k, v in self.signals().items()})
+
+    def run(self, i: int) -> Episode:
+        """Run ``i`` as a one-run episode with ``(samples,)`` signals."""
+        if self.u.ndim == 1:
+            if i not in (0, -1):
+                raise IndexError(f"episode has 1 run; asked for run {i}")
+            return self
+        if not -self.n_runs <= i < self.n_runs:
+            raise IndexError(f"episode has {self.n_runs} runs; asked for run {i}")
+        return replace(self, **{k: v[i] for k, v in self.signals().items()})
+
+    def average(self) -> Episode:
+        """Time-domain average over runs (Sec. III.D): one run with the mean signals.
+
+        Averaging runs with identical forcing functions keeps the deterministic part and
+        divides the remnant variance by the number of runs.
+        """
+        if self.u.ndim == 1:
+            return self
+        meta = {**self.metadata, "averaged_runs": self.n_runs}
+        return replace(self, metadata=meta, **{k: v.mean(axis=0) for k, v in self.signals().items()})
+
+    # ------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        """Write the episode; the format follows the suffix (``.npz``, ``.mat`` or ``.csv``).
+
+        The file is written to a temporary name and renamed, so an interrupted write never
+        leaves a truncated file under ``path``.
+        """
+        path = Path(path)
+        suffix = _check_suffix(path)
+        if not path.parent.exists():
+            raise FileNotFoundError(f"directory {str(path.parent)!r} does not exist")
+        tmp = path.with_name(path.name + ".part" + suffix)
+        try:
+            if suffix == ".csv":
+                self._write_csv(tmp)
+            elif suffix == ".npz":
+                with open(tmp, "wb") as fh:
+                    np.savez_compressed(fh, **self._to_arrays())
+            else:
+                import scipy.io
+
+                scipy.io.savemat(tmp, self._to_arrays(), do_compression=True)
+            tmp.replace(path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return path
+
+    def _to_arrays(self) -> dict[str, Any]:
+        arrays: dict[str, Any] = {"t": self.t, **self.signals(), "dt": np.float64(self.dt)}
+        for name in ("target", "disturbance"):
+            ms: Multisine | None = getattr(self, name)
+            if ms is not None:
+                arrays[f"{name}_k"] = ms.k
+                arrays[f"{name}_amplitude"] = ms.amplitude
+                arrays[f"{name}_phase"] = ms.phase
+                arrays[f"{name}_period"] = np.float64(ms.period)
+        arrays["metadata_json"] = np.array(json.dumps(self.metadata, default=str))
+        return arrays
+
+    def _write_csv(self, path: Path) -> None:
+        if self.n_runs != 1:
+            raise EpisodeFormatError(
+                f"a .csv file holds one run; this episode has {self.n_runs}. "
+                "Use .npz or .mat, or save episode.run(i)."
+            )
+        ep = self.run(0)
+        cols = ["t", *SIGNALS] + (["n"] if ep.n is not None else [])
+        data = np.column_stack([getattr(ep, c) for c in cols])
+        with open(path, "w", newline="") as fh:
+            fh.write(",".join(cols) + "\n")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Episode:
+        """Read an episode written by :meth:`save`, ``mlid simulate`` or by hand.
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``path`` does not exist.
+        EpisodeFormatError
+            For an unknown suffix, a missing signal or inconsistent arrays.
+        """
+        path = Path(path)
+        suffix = _check_suffix(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no episode file at {str(path)!r}")
+        if suffix == ".csv":
+            return cls._read_csv(path)
+        if suffix == ".npz":
+            try:
+                with np.load(path, allow_pickle=False) as npz:
+                    data = {k: npz[k] for k in npz.files}
+            except (ValueError, OSError) as exc:
+                raise EpisodeFormatError(f"{path} is not a readable .npz file: {exc}") from exc
+        else:
+            import scipy.io
+
+            try:
+                raw = scipy.io.loadmat(path, squeeze_me=True)
+            except (ValueError, OSError, NotImplementedError) as exc:
+                raise EpisodeFormatError(f"{path} is not a readable .mat file: {exc}") from exc
+            data = {k: v for k, v in raw.items() if not k.startswith("__")}
+        return cls.from_arrays(data, source=str(path))
+
+    @classmethod
+    def from_arrays(cls, data: dict[str, Any], source: str = "arrays") -> Episode:
+        """Build an episode from a mapping of arrays named as in the file formats.
+
+        ``t`` may be missing if ``dt`` is given (then ``t = dt * arange(samples)``) and ``dt``
+        may be missing if ``t`` is given.
+        """
+        missing = [s for s in SIGNALS if s not in data]
+        if missing:
+            raise EpisodeFormatError(
+                f"{source} lacks the signal(s) {missing}; expected {list(SIGNALS)} "
+                f"(and t or dt); found {sorted(data)}"
+            )
+        arrays = {s: np.asarray(data[s], dtype=float) for s in SIGNALS}
+        n = np.asarray(data["n"], dtype=float) if "n" in data else None
+        # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.
+        samples = arrays["u"].shape[-1] if arrays["u"].ndim else 0
+        if "dt" in data:
+            dt = float(np.asarray(data["dt"]).reshape(()))
+        elif "t" in data:
+            t_arr = np.asarray(data["t"], dtype=float).ravel()
+            if t_arr.size < 2:
+                raise EpisodeFormatError(f"{source}: t needs at least 2 samples")
+            dt = float(np.mean(np.diff(t_arr)))
+        else:
+            raise EpisodeFormatError(f"{source} has neither t nor dt; one is needed for timing")
+        t = np.asarray(data["t"], dtype=float).ravel() if "t" in data else dt * np.arange(samples)
+        target = _read_multisine(data, "target", source)
+        disturbance = _read_multisine(data, "disturbance", source)
+        metadata: dict[str, Any] = {}
+        if "metadata_json" in data:
+            try:
+                metadata = json.loads(str(np.asarray(data["metadata_json"]).reshape(())))
+            except (ValueError, TypeError):
+                metadata = {}
+        return cls(t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays)
+
+    @classmethod
+    def _read_csv(cls, path: Path) -> Episode:
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise EpisodeFormatError(f"{path} is empty; expected a header t,ft,fd,e,u,x[,n]") from None
+        missing = [c for c in ("t", *SIGNALS) if c not in header]
+        if missing:
+            raise EpisodeFormatError(
+                f"{path} lacks the column(s) {missing}; expected header t,ft,fd,e,u,x[,n], "
+                f"found {','.join(header)}"
+            )
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as exc:
+            raise EpisodeFormatError(f"{path} has non-numeric or ragged rows: {exc}") from exc
+        if data.shape[1] != len(header):
+            raise EpisodeFormatError(f"{path}: {data.shape[1]} columns but {len(header)} header names")
+        cols = {name: data[:, i] for i, name in enumerate(header)}
+        return cls.from_arrays(cols, source=str(path))
+
+
+def _check_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in _SUFFIXES:
+        raise EpisodeFormatError(
+            f"unknown episode file suffix {path.suffix!r} for {str(path)!r}; "
+            f"expected one of {', '.join(_SUFFIXES)}"
+        )
+    return suffix
+
+
+def _read_multisine(data: dict[str, Any], name: str, source: str) -> Multisine | None:
+    keys = [f"{name}_{p}" for p in ("k", "amplitude", "phase", "period")]
+    if not any(k in data for k in keys):
+        return None
+    try:
+        return Multisine(
+            np.atleast_1d(data[keys[0]]),
+            np.atleast_1d(data[keys[1]]),
+            np.atleast_1d(data[keys[2]]) if keys[2] in data else None,
+            float(np.asarray(data.get(keys[3], 81.92)).reshape(())),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise EpisodeFormatError(f"{source}: bad {name} forcing-function definition: {exc}") from exc

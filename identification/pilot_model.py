@@ -1,0 +1,185 @@
+"""Parameters and frequency responses of the multichannel pilot model (Fig. 5, Table 1).
+
+.. math::
+
+    H_{pe}(j\\omega) &= K_v (1 + \\tau_{vl} j\\omega) e^{-j\\omega\\tau_v} H_{nm}(j\\omega) \\\\
+    H_{px}(j\\omega) &= (j\\omega)^2 H_v(j\\omega) K_m e^{-j\\omega\\tau_m} H_{nm}(j\\omega) \\\\
+    H_v(j\\omega) &= \\frac{1 + \\tau_{v1} j\\omega}{1 + \\tau_{v2} j\\omega}
+        \\quad \\text{Eq. (19)} \\\\
+    H_{nm}(j\\omega) &= \\frac{\\omega_{nm}^2}
+        {\\omega_{nm}^2 + 2\\zeta_{nm}\\omega_{nm} j\\omega + (j\\omega)^2} \\quad \\text{Eq. (20)}
+
+The controlled element is ``Hc(s) = Kc / s^2`` with ``Kc = 4``. These are the continuous-time
+(analytic) responses; the discrete-time pilot that flies the environment lives in
+:mod:`agents.pilot_model` and uses the same :class:`PilotModelParameters`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["FIT_PARAMETER_NAMES", "KC_DEFAULT", "PilotModelParameters", "hc_frf"]
+
+#: Gain of the controlled element ``Hc = Kc / s^2`` of the seed paper (Sec. V.A).
+KC_DEFAULT = 4.0
+
+#: The seven parameters estimated in Sec. V.B.4 (the vestibular time constants are held).
+FIT_PARAMETER_NAMES: tuple[str, ...] = (
+    "Kv",
+    "tau_vl",
+    "tau_v",
+    "Km",
+    "tau_m",
+    "zeta_nm",
+    "omega_nm",
+)
+
+
+def hc_frf(omega: ArrayLike, Kc: float = KC_DEFAULT) -> NDArray[np.complex128]:
+    """Frequency response of the controlled element ``Kc / (j omega)^2`` [rad per unit input].
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies [rad/s], non-zero.
+    Kc : float
+        Gain of the double integrator [rad/s^2 per unit input].
+    """
+    jw = 1j * np.asarray(omega, dtype=float)
+    return Kc / jw**2
+
+
+@dataclass(frozen=True)
+class PilotModelParameters:
+    """Parameters of the multichannel pilot model; defaults are Table 1 of the seed paper.
+
+    Attributes
+    ----------
+    Kv : float
+        Visual perception gain [-] (per unit of control per rad of error).
+    tau_vl : float
+        Visual lead time constant [s].
+    tau_v : float
+        Visual perception time delay [s].
+    Km : float
+        Motion perception gain [-].
+    tau_m : float
+        Motion perception time delay [s].
+    zeta_nm : float
+        Neuromuscular damping ratio [-].
+    omega_nm : float
+        Neuromuscular natural frequency [rad/s].
+    tau_v1 : float
+        Vestibular (semicircular canal) lead time constant [s], Eq. (19).
+    tau_v2 : float
+        Vestibular lag time constant [s], Eq. (19).
+    """
+
+    Kv: float = 0.17
+    tau_vl: float = 2.93
+    tau_v: float = 0.32
+    Km: float = 1.59
+    tau_m: float = 0.29
+    zeta_nm: float = 0.30
+    omega_nm: float = 12.0
+    tau_v1: float = 0.10
+    tau_v2: float = 6.00
+
+    UNITS: ClassVar[dict[str, str]] = {
+        "Kv": "-",
+        "tau_vl": "s",
+        "tau_v": "s",
+        "Km": "-",
+        "tau_m": "s",
+        "zeta_nm": "-",
+        "omega_nm": "rad/s",
+        "tau_v1": "s",
+        "tau_v2": "s",
+    }
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise TypeError(f"pilot-model parameter {f.name} must be a number; got {value!r}")
+            if not np.isfinite(value):
+                raise ValueError(f"pilot-model parameter {f.name} must be finite; got {value}")
+            object.__setattr__(self, f.name, float(value))
+        for name in ("tau_vl", "tau_v", "tau_m", "tau_v1"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0 s; got {getattr(self, name)}")
+        for name in ("omega_nm", "tau_v2", "zeta_nm"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0; got {getattr(self, name)}")
+
+    # ------------------------------------------------------------------ vectors
+    def fit_vector(self) -> NDArray[np.float64]:
+        """The seven fitted parameters in :data:`FIT_PARAMETER_NAMES` order."""
+        return np.array([getattr(self, n) for n in FIT_PARAMETER_NAMES])
+
+    def with_fit_vector(self, theta: ArrayLike) -> PilotModelParameters:
+        """A copy with the seven fitted parameters replaced by ``theta``."""
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (len(FIT_PARAMETER_NAMES),):
+            raise ValueError(
+                f"expected {len(FIT_PARAMETER_NAMES)} parameters {FIT_PARAMETER_NAMES}; "
+                f"got shape {theta.shape}"
+            )
+        return dataclasses.replace(self, **dict(zip(FIT_PARAMETER_NAMES, theta.tolist(), strict=True)))
+
+    def to_dict(self) -> dict[str, float]:
+        """All nine parameters as a plain dict."""
+        return dataclasses.asdict(self)
+
+    # ------------------------------------------------------------ responses
+    def Hv(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """Semicircular-canal dynamics, Eq. (19), at ``omega`` [rad/s]."""
+        jw = 1j * np.asarray(omega, dtype=float)
+        return (1 + self.tau_v1 * jw) / (1 + self.tau_v2 * jw)
+
+    def Hnm(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """Neuromuscular dynamics, Eq. (20), at ``omega`` [rad/s]."""
+        jw = 1j * np.asarray(omega, dtype=float)
+        wn = self.omega_nm
+        return wn**2 / (wn**2 + 2 * self.zeta_nm * wn * jw + jw**2)
+
+    def Hpe(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """Error response ``Hpe`` (visual path with neuromuscular dynamics) at ``omega`` [rad/s]."""
+        jw = 1j * np.asarray(omega, dtype=float)
+        return self.Kv * (1 + self.tau_vl * jw) * np.exp(-jw * self.tau_v) * self.Hnm(omega)
+
+    def Hpx(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """State response ``Hpx`` (vestibular path with neuromuscular dynamics) at ``omega``."""
+        jw = 1j * np.asarray(omega, dtype=float)
+        return jw**2 * self.Hv(omega) * self.Km * np.exp(-jw * self.tau_m) * self.Hnm(omega)
+
+    def closed_loop(self, omega: ArrayLike, Kc: float = KC_DEFAULT) -> dict[str, NDArray]:
+        """Analytic continuous closed-loop responses of Fig. 1 at ``omega`` [rad/s].
+
+        Returns a dict with the responses of ``e``, ``u`` and ``x`` to ``ft`` and to ``fd``
+        (keys ``"e_ft"``, ``"u_ft"``, ``"x_ft"``, ``"e_fd"``, ``"u_fd"``, ``"x_fd"``) and to the
+        remnant ``n`` (``"u_n"``, ``"x_n"``, ``"e_n"``). The loop is ``x = Hc (u + fd)``,
+        ``e = ft - x``, ``u = Hpe e - Hpx x + n``; denominator ``1 + Hc (Hpe + Hpx)``.
+        """
+        hc = hc_frf(omega, Kc)
+        hpe, hpx = self.Hpe(omega), self.Hpx(omega)
+        den = 1 + hc * (hpe + hpx)
+        x_ft = hc * hpe / den
+        x_fd = hc / den
+        x_n = hc / den
+        return {
+            "x_ft": x_ft,
+            "e_ft": 1 - x_ft,
+            "u_ft": hpe / den,
+            "x_fd": x_fd,
+            "e_fd": -x_fd,
+            "u_fd": -(hpe + hpx) * hc / den,
+            "x_n": x_n,
+            "e_n": -x_n,
+            "u_n": 1 / den,
+        }

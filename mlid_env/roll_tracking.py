@@ -1,0 +1,209 @@
+"""The closed-loop roll-tracking task of the seed paper as a Gymnasium environment."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from mlid_env.forcing import random_phases
+from mlid_env.rendering import compensatory_frame
+from mlid_env.task import TrackingTask
+
+__all__ = ["RollTrackingEnv", "check_action"]
+
+
+def check_action(action: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """Convert an action to float64 of ``shape``; raise a clear error for bad input."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"action must be numeric with shape {shape}; got {action!r}") from exc
+    if a.shape != shape:
+        if a.size == int(np.prod(shape)):
+            a = a.reshape(shape)
+        else:
+            raise ValueError(f"action must have shape {shape}; got shape {a.shape}")
+    # Fast screen (one BLAS call): a.a is finite unless some entry is NaN, inf or huge.
+    flat = a.reshape(-1)
+    if not np.isfinite(flat @ flat) and not np.all(np.isfinite(flat)):
+        raise ValueError(f"action must be finite (no NaN or inf); got {flat[:8]}")
+    return a
+
+
+class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
+    """Compensatory roll tracking of a ``Kc / s^2`` aircraft with target and disturbance.
+
+    ## Description
+
+    The multiloop manual-control task of Fig. 1 of the seed paper (Zaal et al., "Modeling
+    Human Multichannel Perception and Control Using Linear Time-Invariant Models"): the pilot
+    sees only the tracking error ``e = ft - x`` on a compensatory display and controls the
+    roll dynamics ``Hc = Kc / s^2`` (``Kc = 4``) with the control signal ``u``, while a
+    disturbance ``fd`` enters at the plant input. The target ``ft`` and disturbance ``fd`` are
+    the multisines of Table 2 (see :mod:`mlid_env.forcing`). The plant is discretised exactly
+    with a zero-order hold at ``dt = 0.01 s``; ``u + fd`` is held over each sample.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the normalised control ``a``; the plant receives
+    ``u = max_control * a`` (``max_control = 2.0`` by default, about five times the peak
+    control of the pilot model on the paper's forcing functions). Actions outside [-1, 1] are
+    clipped; NaN or infinite actions raise ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (n,), float64)`` with, in this order:
+
+    | Num | Observation            | Unit    | present when          |
+    |-----|------------------------|---------|-----------------------|
+    | 0   | error ``e = ft - x``   | rad     | always                |
+    | .   | error rate ``de/dt``   | rad/s   | ``error_rate=True``   |
+    | .   | roll rate ``p``        | rad/s   | ``motion_cues=True``  |
+    | .   | roll acceleration      | rad/s^2 | ``motion_cues=True``  |
+
+    The motion cues are what the vestibular system receives: the physical roll rate at the
+    sample instant and the roll acceleration ``Kc (u + fd)`` acting over the last sample
+    interval (the semicircular-canal dynamics ``Hv`` belong to the pilot, not the display).
+
+    ## Rewards
+
+    ``r_k = -(e_{k+1}^2 + control_weight * u_k^2)`` [rad^2]: minus the squared error after the
+    action (plus an optional weight on control effort, 0 by default).
+
+    ## Starting State
+
+    Roll angle and rate zero; forcing functions at ``t = 0`` with Table 2's zero phases, or
+    phases drawn uniformly from ``self.np_random`` when ``random_phases=True``.
+
+    ## Episode End
+
+    Never terminated; ``truncated`` after ``run_in + measurement_time`` (8.08 s + 81.92 s =
+    90 s, 9000 steps). ``info`` carries the sample the action was applied at: ``t`` [s],
+    ``ft``, ``fd``, ``e``, ``x``, ``u`` and ``in_measurement`` (whether the sample belongs to
+    the measurement window), so that episodes can be recorded.
+
+    ## Arguments
+
+    ``gymnasium.make("mlid/RollTracking-v0", motion_cues=True, error_rate=False,
+    control_weight=0.0, max_control=2.0, random_phases=False, run_in=8.08,
+    measurement_time=None, target=None, disturbance=None, dt=0.01, Kc=4.0,
+    render_mode=None)``; see :class:`~mlid_env.task.TrackingTask` for each. ``reset`` accepts
+    ``options`` with ``target``, ``disturbance`` (:class:`~identification.multisine.Multisine`),
+    ``run_in``, ``measurement_time`` [s] and ``random_phases`` (bool).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(
+        self,
+        *,
+        render_mode: str | None = None,
+        task: TrackingTask | None = None,
+        **task_kwargs: Any,
+    ) -> None:
+        if task is not None and task_kwargs:
+            raise TypeError(f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}")
+        if task is None:
+            task_kwargs = {k: v for k, v in task_kwargs.items() if v is not None or k == "measurement_time"}
+            try:
+                task = TrackingTask(**task_kwargs)
+            except TypeError as exc:
+                if "unexpected keyword" in str(exc):
+                    raise TypeError(f"RollTrackingEnv got an unknown argument: {exc}") from None
+                raise
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
+        self.render_mode = render_mode
+        self.task = task
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        n_obs = len(task.obs_names)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64)
+        self._episode_task = task
+        self._k = 0
+        self._x = 0.0
+        self._p = 0.0
+        self._acc = 0.0
+        self._ft: list[float] = []
+        self._fd: list[float] = []
+        self._ft_rate: list[float] = []
+
+    # ---------------------------------------------------------------- API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        super().reset(seed=seed)
+        task = self.task.with_options(options)
+        if task.random_phases:
+            task = dataclasses.replace(
+                task,
+                target=random_phases(task.target, self.np_random),
+                disturbance=random_phases(task.disturbance, self.np_random),
+            )
+        self._episode_task = task
+        t = task.time()
+        self._ft = task.target(t).tolist()
+        self._fd = task.disturbance(t).tolist()
+        self._ft_rate = task.target.derivative(t).tolist() if task.error_rate else []
+        self._k = 0
+        self._x = self._p = self._acc = 0.0
+        self._b_x, self._b_p = task.zoh_coefficients()
+        return self._obs(), {"t": 0.0, "target": task.target, "disturbance": task.disturbance}
+
+    def step(
+        self, action: Any
+    ) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
+        task = self._episode_task
+        k = self._k
+        if k >= task.total_steps or not self._ft:
+            raise RuntimeError("step() called on a finished or un-reset episode; call reset() first")
+        a = check_action(action, (1,))
+        u = task.max_control * min(max(float(a[0]), -1.0), 1.0)
+        ft, fd, x = self._ft[k], self._fd[k], self._x
+        e = ft - x
+        w = u + fd
+        self._x = x + task.dt * self._p + self._b_x * w
+        self._p = self._p + self._b_p * w
+        self._acc = task.Kc * w
+        self._k = k + 1
+        obs = self._obs()
+        e_next = obs[0]
+        reward = -(e_next * e_next + task.control_weight * u * u)
+        info = {
+            "t": k * task.dt,
+            "ft": ft,
+            "fd": fd,
+            "e": e,
+            "x": x,
+            "u": u,
+            "in_measurement": k >= task.run_in_steps,
+        }
+        return obs, float(reward), False, self._k >= task.total_steps, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode != "rgb_array":
+            return None
+        e = self._ft[self._k] - self._x if self._ft else 0.0
+        return compensatory_frame(e)
+
+    # ------------------------------------------------------------ helpers
+    def _obs(self) -> NDArray[np.float64]:
+        k = self._k
+        e = self._ft[k] - self._x
+        task = self._episode_task
+        if not (task.error_rate or task.motion_cues):
+            return np.array([e])
+        obs = [e]
+        if task.error_rate:
+            obs.append(self._ft_rate[k] - self._p)
+        if task.motion_cues:
+            obs += [self._p, self._acc]
+        return np.array(obs)

@@ -1,0 +1,197 @@
+"""The roll-tracking task definition shared by the single and the vector environment.
+
+:class:`TrackingTask` holds everything that defines a run (plant, sample time, forcing
+functions, run-in and measurement lengths, observation layout) and validates it once, so that
+:class:`~mlid_env.roll_tracking.RollTrackingEnv` and
+:class:`~mlid_env.vector.RollTrackingVectorEnv` fly exactly the same loop.
+
+Plant discretisation (zero-order hold, exact): with state ``(x, p)`` (roll angle [rad] and
+roll rate [rad/s]) and input ``w = u + fd`` held over one sample ``dt``,
+
+.. math::
+
+    x_{k+1} = x_k + dt\\, p_k + K_c \\tfrac{dt^2}{2} w_k, \\qquad p_{k+1} = p_k + K_c\\, dt\\, w_k .
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from identification.multisine import Multisine
+from identification.pilot_model import KC_DEFAULT
+from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
+
+__all__ = ["RESET_OPTIONS", "TrackingTask"]
+
+#: Keys accepted in ``reset(options=...)`` and their expected types.
+RESET_OPTIONS: dict[str, tuple[type, ...]] = {
+    "target": (Multisine,),
+    "disturbance": (Multisine,),
+    "run_in": (int, float),
+    "measurement_time": (int, float),
+    "random_phases": (bool,),
+}
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number; got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class TrackingTask:
+    """Definition of one roll-tracking condition.
+
+    Parameters
+    ----------
+    target, disturbance : Multisine
+        Forcing functions ``ft`` [rad] and ``fd`` [control unit]; Table 2 by default.
+    dt : float
+        Sample time [s] (0.01 s, 100 Hz).
+    Kc : float
+        Plant gain of ``Hc = Kc / s^2``.
+    run_in : float
+        Run-in time before the measurement window [s] (8.08 s in the paper); >= 0 and a
+        whole number of samples.
+    measurement_time : float or None
+        Length of the measurement window [s]; ``None`` means one period of the forcing
+        functions (81.92 s). Must be a positive whole number of forcing periods so that the
+        DFT has no leakage at the input frequencies.
+    motion_cues : bool
+        Append roll rate ``p`` [rad/s] and roll acceleration [rad/s^2] to the observation.
+    error_rate : bool
+        Append the error rate ``de/dt`` [rad/s] to the observation.
+    control_weight : float
+        Weight ``w_u`` of the control effort in the reward ``-(e^2 + w_u u^2)``; >= 0.
+    max_control : float
+        Control authority [control unit]: action ``a`` in [-1, 1] maps to ``u = max_control a``.
+    random_phases : bool
+        Draw the forcing-function phases uniformly at every reset from the env's ``np_random``.
+    """
+
+    target: Multisine = PAPER_TARGET
+    disturbance: Multisine = PAPER_DISTURBANCE
+    dt: float = 0.01
+    Kc: float = KC_DEFAULT
+    run_in: float = 8.08
+    measurement_time: float | None = None
+    motion_cues: bool = False
+    error_rate: bool = False
+    control_weight: float = 0.0
+    max_control: float = 2.0
+    random_phases: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("target", "disturbance"):
+            if not isinstance(getattr(self, name), Multisine):
+                raise TypeError(
+                    f"{name} must be a mlid Multisine; got {type(getattr(self, name)).__name__}"
+                )
+        if self.target.period != self.disturbance.period:
+            raise ValueError(
+                "target and disturbance must share one period; got "
+                f"{self.target.period} s and {self.disturbance.period} s"
+            )
+        overlap = np.intersect1d(self.target.k, self.disturbance.k)
+        if overlap.size:
+            raise ValueError(f"target and disturbance share the frequency indices k={overlap.tolist()}")
+        for name in ("dt", "Kc", "run_in", "control_weight", "max_control"):
+            object.__setattr__(self, name, _number(name, getattr(self, name)))
+        for name in ("motion_cues", "error_rate", "random_phases"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be True or False; got {getattr(self, name)!r}")
+        if self.dt <= 0:
+            raise ValueError(f"dt must be > 0 s; got {self.dt}")
+        if self.Kc == 0:
+            raise ValueError("Kc must be non-zero")
+        if self.max_control <= 0:
+            raise ValueError(f"max_control must be > 0; got {self.max_control}")
+        if self.control_weight < 0:
+            raise ValueError(f"control_weight must be >= 0; got {self.control_weight}")
+        if self.run_in < 0:
+            raise ValueError(f"run_in must be >= 0 s; got {self.run_in}")
+        if not _is_whole(self.run_in / self.dt):
+            raise ValueError(f"run_in must be a whole number of samples of dt={self.dt} s; got {self.run_in} s")
+        period = self.target.period
+        tm = period if self.measurement_time is None else _number("measurement_time", self.measurement_time)
+        if tm <= 0:
+            raise ValueError(f"measurement_time must be > 0 s; got {tm}")
+        if not _is_whole(tm / period):
+            raise ValueError(
+                f"measurement_time must be a whole number of forcing periods ({period} s) so the "
+                f"DFT has no leakage; got {tm} s = {tm / period:.4g} periods"
+            )
+        if not _is_whole(tm / self.dt):
+            raise ValueError(f"measurement_time {tm} s is not a whole number of samples of {self.dt} s")
+        object.__setattr__(self, "measurement_time", tm)
+        nyquist = np.pi / self.dt
+        top = max(self.target.omega.max(initial=0), self.disturbance.omega.max(initial=0))
+        if top >= nyquist:
+            raise ValueError(
+                f"highest forcing frequency {top:.4g} rad/s is at or above the Nyquist "
+                f"frequency {nyquist:.4g} rad/s of dt={self.dt} s"
+            )
+
+    # ------------------------------------------------------------ derived
+    @property
+    def run_in_steps(self) -> int:
+        """Samples in the run-in."""
+        return round(self.run_in / self.dt)
+
+    @property
+    def measurement_steps(self) -> int:
+        """Samples in the measurement window."""
+        return round(float(self.measurement_time) / self.dt)  # type: ignore[arg-type]
+
+    @property
+    def total_steps(self) -> int:
+        """Steps in one episode (run-in plus measurement)."""
+        return self.run_in_steps + self.measurement_steps
+
+    @property
+    def obs_names(self) -> tuple[str, ...]:
+        """Names of the observation entries, in order."""
+        names = ["e"]
+        if self.error_rate:
+            names.append("e_rate")
+        if self.motion_cues:
+            names += ["roll_rate", "roll_acceleration"]
+        return tuple(names)
+
+    def zoh_coefficients(self) -> tuple[float, float]:
+        """``(Kc dt^2 / 2, Kc dt)``: the exact ZOH input gains of the double integrator."""
+        return self.Kc * self.dt**2 / 2.0, self.Kc * self.dt
+
+    def time(self) -> NDArray[np.float64]:
+        """Sample times of one episode [s], shape (total_steps + 1,), including the final state."""
+        return self.dt * np.arange(self.total_steps + 1)
+
+    def with_options(self, options: dict[str, Any] | None) -> TrackingTask:
+        """A copy with the ``reset(options=...)`` overrides applied and checked."""
+        if not options:
+            return self
+        if not isinstance(options, dict):
+            raise TypeError(f"reset options must be a dict; got {type(options).__name__}")
+        unknown = set(options) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; expected some of {sorted(RESET_OPTIONS)}")
+        for key, value in options.items():
+            types = RESET_OPTIONS[key]
+            ok = isinstance(value, types) and not (bool not in types and isinstance(value, bool))
+            if not ok:
+                names = " or ".join(t.__name__ for t in types)
+                raise TypeError(f"reset option {key!r} must be {names}; got {type(value).__name__} {value!r}")
+        return dataclasses.replace(self, **options)
+
+
+def _is_whole(value: float) -> bool:
+    return bool(abs(value - round(value)) < 1e-6)

@@ -1,0 +1,182 @@
+"""A native vector version of the roll-tracking task: B runs stepped in one numpy operation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from mlid_env.roll_tracking import check_action
+from mlid_env.task import TrackingTask
+
+__all__ = ["RollTrackingVectorEnv"]
+
+
+class RollTrackingVectorEnv(VectorEnv):
+    """``num_envs`` roll-tracking runs stepped together (same loop as ``RollTrackingEnv``).
+
+    Dynamics, observations, rewards and ``info`` keys are those of
+    :class:`~mlid_env.roll_tracking.RollTrackingEnv`, with a leading ``num_envs`` axis.
+    Created by ``gymnasium.make_vec("mlid/RollTracking-v0", num_envs=B,
+    vectorization_mode="vector_entry_point", ...)`` or directly.
+
+    Autoreset follows Gymnasium's ``AutoresetMode.NEXT_STEP``: a sub-environment that
+    returned ``truncated=True`` is reset by the *next* ``step`` call, which ignores its action
+    and returns its first observation with reward 0 and ``terminated = truncated = False``
+    (``info["autoreset"]`` marks that step). Episodes have a fixed length and every reset
+    resets all sub-environments, so all of them finish and restart on the same step.
+
+    With shared forcing-function phases (the default) the forcing functions are precomputed
+    once per reset, so stepping costs a handful of array operations on ``(num_envs,)``.
+    With ``random_phases=True`` every sub-environment draws its own phases and the forcing
+    functions are evaluated per step.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, *, task: TrackingTask | None = None, **task_kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer; got {num_envs!r}")
+        task_kwargs.pop("render_mode", None)
+        if task is not None and task_kwargs:
+            raise TypeError(f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}")
+        if task is None:
+            task = TrackingTask(**{k: v for k, v in task_kwargs.items() if v is not None})
+        self.task = task
+        self.num_envs = int(num_envs)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(
+            -np.inf, np.inf, shape=(len(task.obs_names),), dtype=np.float64
+        )
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._episode_task = task
+        b = self.num_envs
+        # All sub-envs have the same episode length and are reset together, so they stay in
+        # step: one sample counter serves them all.
+        self._k = -1
+        self._done = False
+        self._x = np.zeros(b)
+        self._p = np.zeros(b)
+        self._acc = np.zeros(b)
+        self._phases: tuple[NDArray, NDArray] | None = None
+        self._ft_table: NDArray | None = None
+        self._fd_table: NDArray | None = None
+        self._ftr_table: NDArray | None = None
+
+    # ----------------------------------------------------------------- API
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        super().reset(seed=seed if not isinstance(seed, list) else seed[0])
+        task = self.task.with_options(options)
+        self._episode_task = task
+        t = task.time()
+        self._phases = None
+        if task.random_phases:
+            self._ft_table = self._fd_table = self._ftr_table = None
+        else:
+            self._ft_table = task.target(t)
+            self._fd_table = task.disturbance(t)
+            self._ftr_table = task.target.derivative(t) if task.error_rate else None
+        self._b_x, self._b_p = task.zoh_coefficients()
+        self._start()
+        return self._obs(*self._forcing(0)), {}
+
+    def _start(self) -> None:
+        task = self._episode_task
+        if task.random_phases:
+            rng = self.np_random
+            self._phases = (
+                rng.uniform(0, 2 * np.pi, (self.num_envs, len(task.target))),
+                rng.uniform(0, 2 * np.pi, (self.num_envs, len(task.disturbance))),
+            )
+        self._k = 0
+        self._done = False
+        self._x = np.zeros(self.num_envs)
+        self._p = np.zeros(self.num_envs)
+        self._acc = np.zeros(self.num_envs)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict]:
+        if self._k < 0:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        b = self.num_envs
+        task = self._episode_task
+        a = check_action(actions, (b, 1))
+        if self._done:
+            # NEXT_STEP autoreset: all sub-envs finished together; they start anew and
+            # ignore this action.
+            self._start()
+            obs = self._obs(*self._forcing(0))
+            info = {"autoreset": np.ones(b, dtype=bool)}
+            return obs, np.zeros(b), np.zeros(b, dtype=bool), np.zeros(b, dtype=bool), info
+        u = np.maximum(a[:, 0], -1.0)  # clip to the Box (np.clip costs 3x more per call)
+        np.minimum(u, 1.0, out=u)
+        u *= task.max_control
+        k = self._k
+        ft, fd = self._forcing(k)
+        x = self._x
+        e = ft - x
+        w = u + fd
+        self._x = x + task.dt * self._p + self._b_x * w
+        self._p = self._p + self._b_p * w
+        self._acc = task.Kc * w
+        self._k = k + 1
+        shape = (b,)
+        info = {
+            "t": np.full(shape, k * task.dt),
+            "ft": np.full(shape, ft),
+            "fd": np.full(shape, fd),
+            "e": e,
+            "x": x,
+            "u": u,
+            "in_measurement": np.full(shape, k >= task.run_in_steps),
+        }
+        obs = self._obs(*self._forcing(self._k))
+        e_next = obs[:, 0]
+        reward = e_next * e_next
+        if task.control_weight:
+            reward += task.control_weight * u * u
+        np.negative(reward, out=reward)
+        self._done = self._k >= task.total_steps
+        return obs, reward, np.zeros(b, dtype=bool), np.full(shape, self._done), info
+
+    # ----------------------------------------------------------- helpers
+    def _forcing(self, k: int) -> tuple[Any, Any]:
+        """Forcing functions at sample ``k``: floats (shared phases) or ``(num_envs,)`` arrays."""
+        if self._phases is None:
+            assert self._ft_table is not None and self._fd_table is not None
+            return float(self._ft_table[k]), float(self._fd_table[k])
+        task = self._episode_task
+        t = k * task.dt
+        ft = np.sin(t * task.target.omega + self._phases[0]) @ task.target.amplitude
+        fd = np.sin(t * task.disturbance.omega + self._phases[1]) @ task.disturbance.amplitude
+        return ft, fd
+
+    def _obs(self, ft: Any, fd: Any) -> NDArray[np.float64]:
+        del fd
+        task = self._episode_task
+        obs = np.empty((self.num_envs, len(task.obs_names)))
+        np.subtract(ft, self._x, out=obs[:, 0])
+        i = 1
+        if task.error_rate:
+            k = self._k
+            if self._phases is None:
+                assert self._ftr_table is not None
+                ftr: Any = float(self._ftr_table[k])
+            else:
+                ftr = np.cos(k * task.dt * task.target.omega + self._phases[0]) @ (
+                    task.target.amplitude * task.target.omega
+                )
+            np.subtract(ftr, self._p, out=obs[:, i])
+            i += 1
+        if task.motion_cues:
+            obs[:, i] = self._p
+            obs[:, i + 1] = self._acc
+        return obs
