@@ -68,7 +68,9 @@ class PilotModelPilot:
             raise TypeError(f"params must be PilotModelParameters; got {type(params).__name__}")
         obs_names = tuple(obs_names)
         if "e" not in obs_names:
-            raise ValueError(f"the pilot model needs the error 'e' in the observation; got {obs_names}")
+            raise ValueError(
+                f"the pilot model needs the error 'e' in the observation; got {obs_names}"
+            )
         if self.params.Km != 0 and "roll_rate" not in obs_names:
             raise ValueError(
                 "the pilot model's vestibular path needs the roll rate: create the environment "
@@ -86,7 +88,10 @@ class PilotModelPilot:
         hnm_den = [1.0, 2 * p.zeta_nm * p.omega_nm, wn2]
         visual = foh_delay_discretize(np.array([p.tau_vl, 1.0]) * p.Kv * wn2, hnm_den, p.tau_v, dt)
         vest = foh_delay_discretize(
-            np.array([p.tau_v1, 1.0, 0.0]) * p.Km * wn2, np.polymul([p.tau_v2, 1.0], hnm_den), p.tau_m, dt
+            np.array([p.tau_v1, 1.0, 0.0]) * p.Km * wn2,
+            np.polymul([p.tau_v2, 1.0], hnm_den),
+            p.tau_m,
+            dt,
         )
         self.visual, self.vestibular = visual, vest
         nv, nm = visual.n_states, vest.n_states
@@ -142,7 +147,9 @@ class PilotModelPilot:
         if o.ndim == 1:
             o = o[None, :]
         if o.shape[0] != self.num_envs:
-            raise ValueError(f"expected observations for {self.num_envs} env(s); got shape {o.shape}")
+            raise ValueError(
+                f"expected observations for {self.num_envs} env(s); got shape {o.shape}"
+            )
         L = self._len
         pos = self._pos
         e = o[:, self._i_e]

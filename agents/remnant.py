@@ -30,7 +30,9 @@ def remnant_filter(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]
     return np.asarray(b, dtype=float).ravel(), np.asarray(a, dtype=float).ravel()
 
 
-def unit_remnant(rng: np.random.Generator, runs: int, samples: int, dt: float) -> NDArray[np.float64]:
+def unit_remnant(
+    rng: np.random.Generator, runs: int, samples: int, dt: float
+) -> NDArray[np.float64]:
     """Stationary remnant realisations of Eq. (21) driven by unit-variance white noise.
 
     Parameters

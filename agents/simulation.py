@@ -27,10 +27,11 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
+import scipy.signal
 from numpy.typing import NDArray
 
 from agents.pilot_model import PilotModelPilot
-from agents.remnant import unit_remnant
+from agents.remnant import remnant_filter, unit_remnant
 from identification.episode import SIGNALS, Episode
 from identification.multisine import Multisine
 from identification.pilot_model import PilotModelParameters
@@ -39,6 +40,7 @@ from mlid_env.vector import RollTrackingVectorEnv
 
 __all__ = [
     "RemnantRatioError",
+    "ensemble_remnant_gain",
     "iter_pilot_model_chunks",
     "record",
     "remnant_gains",
@@ -48,6 +50,8 @@ __all__ = [
 
 #: Time constant of the slowest closed-loop mode with Table 1 parameters [s] (tau_v2).
 SLOWEST_TIME_CONSTANT = 6.0
+#: E var(n) / E var(u_n) of Table 1's loop: the largest remnant ratio r (definition "n").
+EXPECTED_REACH = 0.36
 _BLOCK = 256
 
 
@@ -139,33 +143,93 @@ def steady_state_run_in(task: TrackingTask, tolerance: float = 1e-9) -> float:
 
 
 def remnant_gains(
-    u_f: NDArray[np.float64], u_n0: NDArray[np.float64], n0: NDArray[np.float64], r: float
+    u_f: NDArray[np.float64],
+    u_n0: NDArray[np.float64],
+    n0: NDArray[np.float64],
+    r: float,
+    definition: str = "n",
 ) -> NDArray[np.float64]:
-    """Per-run remnant gains ``g`` with ``var(g n0) = r var(u_f + g u_n0)`` (window variances).
+    """Per-run remnant gains ``g`` that set the remnant power ratio exactly in every run.
 
-    Solves ``a g^2 + b g + c = 0`` with ``a = var(n0) - r var(u_n0)``,
-    ``b = -2 r cov(u_f, u_n0)``, ``c = -r var(u_f)``, taking the positive root.
+    With ``u = u_f + g u_n0`` (window variances, means removed):
+
+    * ``definition="n"``: ``var(g n0) = r var(u)`` (TASK_SPEC, Sec. V.A: "the total power of
+      the remnant signal is scaled to 10 % of the power of the pilot control signal u");
+      solves ``a g^2 + b g + c = 0`` with ``a = var(n0) - r var(u_n0)``,
+      ``b = -2 r cov(u_f, u_n0)``, ``c = -r var(u_f)``.
+    * ``definition="contribution"``: ``var(g u_n0) = r var(u)`` (Sec. V.B.6: "10 % of the power
+      of the control signal is contributed by the remnant"); ``a = (1 - r) var(u_n0)``.
 
     Raises
     ------
     RemnantRatioError
-        If ``a <= 0``: the remnant alone already gives ``var(n)/var(u) < r``, the largest ratio
-        this loop can reach; the message says that largest value.
+        If ``a <= 0`` for some run: with ``definition="n"`` the remnant's own closed-loop
+        response bounds ``var(n)/var(u)`` below ``var(n0)/var(u_n0)`` (about 0.36 in
+        expectation for Table 1, 0.25-0.45 per realisation); the message gives that bound.
     """
+    if definition not in ("n", "contribution"):
+        raise ValueError(f"definition must be 'n' or 'contribution'; got {definition!r}")
     uf = u_f - u_f.mean(axis=-1, keepdims=True)
     un = u_n0 - u_n0.mean(axis=-1, keepdims=True)
-    var_n0 = n0.var(axis=-1)
     var_un = np.mean(un**2, axis=-1)
-    a = var_n0 - r * var_un
-    if np.any(a <= 0):
-        reach = float(np.min(var_n0 / var_un))
-        raise RemnantRatioError(
-            f"remnant ratio r={r} is not reachable: in this loop the remnant's own closed-loop "
-            f"response limits var(n)/var(u) to below {reach:.3f}"
-        )
+    if definition == "n":
+        var_n0 = n0.var(axis=-1)
+        a = var_n0 - r * var_un
+        if np.any(a <= 0):
+            reach = float(np.min(var_n0 / var_un))
+            raise RemnantRatioError(
+                f"remnant ratio r={r} is not reachable in every run: the remnant's own "
+                f"closed-loop response limits var(n)/var(u) to {reach:.3f} in the worst run "
+                f"(about {EXPECTED_REACH:.2f} on average). Use remnant_scaling='ensemble' for "
+                "r below that average, or remnant_definition='contribution'"
+            )
+    else:
+        a = (1.0 - r) * var_un
     b = -2 * r * np.mean(uf * un, axis=-1)
     c = -r * np.mean(uf**2, axis=-1)
     return (-b + np.sqrt(b**2 - 4 * a * c)) / (2 * a)
+
+
+def ensemble_remnant_gain(
+    det_u: NDArray[np.float64],
+    task: TrackingTask,
+    pilot: PilotModelPilot,
+    r: float,
+    definition: str = "n",
+) -> float:
+    """One remnant gain for all runs from the *expected* variances (``remnant_scaling="ensemble"``).
+
+    The expected window variances of the unit remnant ``n0`` and of its closed-loop
+    response ``u_n0`` are the sums of squares of their impulse responses to the white noise
+    ``n_w``: the remnant filter's and the one recorded by flying the pilot (with the remnant
+    filter's impulse response as its remnant) through the environment with zero forcing for
+    60 s (the slowest mode, 6 s, has decayed by e^-10). The cross term averages to zero.
+    """
+    b_f, a_f = remnant_filter(task.dt)
+    steps = round(60.0 / task.dt)
+    impulse = np.zeros(steps)
+    impulse[0] = 1.0
+    h_n = scipy.signal.lfilter(b_f, a_f, impulse)
+    quiet = dataclasses.replace(
+        task,
+        target=task.target.scaled(0.0),
+        disturbance=task.disturbance.scaled(0.0),
+        run_in=0.0,
+        measurement_time=task.target.period * np.ceil(60.0 / task.target.period),
+    )
+    h_n = np.r_[h_n, np.zeros(quiet.total_steps - steps)]
+    h = record(quiet, pilot, 1, reset=lambda: pilot.reset(h_n))
+    var_n0 = float(np.sum(h_n**2))
+    var_un = float(np.sum(h.u**2))
+    var_uf = float(np.var(det_u))
+    a = var_n0 - r * var_un if definition == "n" else (1.0 - r) * var_un
+    if a <= 0:
+        raise RemnantRatioError(
+            f"remnant ratio r={r} is not reachable even on average: the remnant's own "
+            f"closed-loop response limits E var(n) / E var(u) to {var_n0 / var_un:.3f}; "
+            "use remnant_definition='contribution'"
+        )
+    return float(np.sqrt(r * var_uf / a))
 
 
 def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
@@ -175,7 +239,11 @@ def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
         raise TypeError(f"remnant_ratio must be a number; got {remnant_ratio!r}")
     if not 0.0 <= remnant_ratio <= 0.9:
         raise ValueError(f"remnant_ratio must be in [0, 0.9]; got {remnant_ratio}")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+    if (
+        isinstance(chunk_size, bool)
+        or not isinstance(chunk_size, (int, np.integer))
+        or chunk_size < 1
+    ):
         raise ValueError(f"chunk_size must be a positive integer; got {chunk_size!r}")
 
 
@@ -188,6 +256,8 @@ def iter_pilot_model_chunks(
     seed: int | None = 0,
     steady_state: bool = True,
     chunk_size: int = 2000,
+    remnant_scaling: str = "per-run",
+    remnant_definition: str = "n",
 ) -> Iterator[Episode]:
     """Monte Carlo runs of the pilot model, yielded as episodes of at most ``chunk_size`` runs.
 
@@ -196,6 +266,14 @@ def iter_pilot_model_chunks(
     concatenated are exactly its result. Each chunk's arrays are fresh (not reused).
     """
     _check_args(runs, remnant_ratio, chunk_size)
+    if remnant_scaling not in ("per-run", "ensemble"):
+        raise ValueError(
+            f"remnant_scaling must be 'per-run' or 'ensemble'; got {remnant_scaling!r}"
+        )
+    if remnant_definition not in ("n", "contribution"):
+        raise ValueError(
+            f"remnant_definition must be 'n' or 'contribution'; got {remnant_definition!r}"
+        )
     params = params if params is not None else PilotModelParameters()
     task = dataclasses.replace(task if task is not None else TrackingTask(), motion_cues=True)
     if task.random_phases:
@@ -219,10 +297,17 @@ def iter_pilot_model_chunks(
         "remnant_ratio": float(remnant_ratio),
         "seed": seed,
         "steady_state": bool(steady_state),
+        "remnant_scaling": remnant_scaling,
+        "remnant_definition": remnant_definition,
         "run_in": task.run_in,
         "dt": task.dt,
     }
     nm = task.measurement_steps
+    g_common = None
+    if remnant_scaling == "ensemble" and remnant_ratio > 0:
+        g_common = ensemble_remnant_gain(
+            det.u, task, pilot_for(1), remnant_ratio, remnant_definition
+        )
     # 2. Remnant response per run with zero forcing, then 3. the exact per-run scaling.
     quiet = dataclasses.replace(
         task, target=task.target.scaled(0.0), disturbance=task.disturbance.scaled(0.0)
@@ -239,7 +324,10 @@ def iter_pilot_model_chunks(
         pilot = pilot_for(b)
         noise = record(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), keep_n=n0)
         del n0
-        g = remnant_gains(det.u, noise.u, noise.n, remnant_ratio)[:, None]
+        if g_common is None:
+            g = remnant_gains(det.u, noise.u, noise.n, remnant_ratio, remnant_definition)[:, None]
+        else:
+            g = np.full((b, 1), g_common)
         out = {}
         for name in (*SIGNALS, "n"):
             arr = getattr(noise, name).base  # the writable array behind the read-only view
@@ -262,6 +350,8 @@ def simulate_pilot_model(
     steady_state: bool = True,
     chunk_size: int = 2000,
     progress: bool = False,
+    remnant_scaling: str = "per-run",
+    remnant_definition: str = "n",
 ) -> Episode:
     """Monte Carlo runs of the pilot model in the roll-tracking loop (Sec. V.A).
 
@@ -275,7 +365,8 @@ def simulate_pilot_model(
         The condition; the paper's by default, with ``motion_cues=True`` forced (the
         vestibular path needs the roll rate).
     remnant_ratio : float
-        ``r = var(n) / var(u)`` over the measurement window, in [0, 0.9]; exact per run.
+        Remnant power ratio ``r`` over the measurement window, in [0, 0.9]; see
+        ``remnant_definition``.
     seed : int or None
         Seed of the remnant generator (``numpy.random.default_rng``).
     steady_state : bool
@@ -285,6 +376,15 @@ def simulate_pilot_model(
         Runs flown at once; see :func:`iter_pilot_model_chunks` to process chunk by chunk.
     progress : bool
         Show a tqdm progress bar over runs.
+    remnant_scaling : {"per-run", "ensemble"}
+        ``"per-run"``: every run has exactly the ratio ``r`` (:func:`remnant_gains`);
+        ``"ensemble"``: one gain for all runs so that the *expected* variances have the ratio
+        (:func:`ensemble_remnant_gain`), the runs scatter around it.
+    remnant_definition : {"n", "contribution"}
+        ``"n"``: ``var(n) = r var(u)`` (TASK_SPEC; reachable only for ``r`` below about 0.36
+        with Table 1, since the loop amplifies the remnant near 4 rad/s);
+        ``"contribution"``: ``var(u_n) = r var(u)``, the share of the control power the
+        remnant contributes (the paper's reading in Sec. V.B.6), reachable for any ``r < 1``.
 
     Returns
     -------
@@ -300,6 +400,8 @@ def simulate_pilot_model(
         seed=seed,
         steady_state=steady_state,
         chunk_size=chunk_size,
+        remnant_scaling=remnant_scaling,
+        remnant_definition=remnant_definition,
     )
     if runs <= chunk_size:
         return next(chunks)

@@ -55,7 +55,9 @@ def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise EpisodeFormatError(f"signal {name!r} must be numeric; got {type(value).__name__}") from exc
+        raise EpisodeFormatError(
+            f"signal {name!r} must be numeric; got {type(value).__name__}"
+        ) from exc
     if arr.ndim not in (1, 2):
         raise EpisodeFormatError(
             f"signal {name!r} must have shape (samples,) or (runs, samples); got {arr.shape}"
@@ -102,7 +104,9 @@ class Episode:
         t = _signal("t", self.t)
         if t.ndim != 1:
             raise EpisodeFormatError(f"t must have shape (samples,); got {t.shape}")
-        if isinstance(self.dt, bool) or not isinstance(self.dt, (int, float, np.floating, np.ndarray)):
+        if isinstance(self.dt, bool) or not isinstance(
+            self.dt, (int, float, np.floating, np.ndarray)
+        ):
             raise EpisodeFormatError(f"dt must be a number of seconds; got {self.dt!r}")
         dt = float(self.dt)
         if not np.isfinite(dt) or dt <= 0:
@@ -183,7 +187,9 @@ class Episode:
         if self.u.ndim == 1:
             return self
         meta = {**self.metadata, "averaged_runs": self.n_runs}
-        return replace(self, metadata=meta, **{k: v.mean(axis=0) for k, v in self.signals().items()})
+        return replace(
+            self, metadata=meta, **{k: v.mean(axis=0) for k, v in self.signals().items()}
+        )
 
     # ------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -202,7 +208,7 @@ class Episode:
                 self._write_csv(tmp)
             elif suffix == ".npz":
                 with open(tmp, "wb") as fh:
-                    np.savez_compressed(fh, **self._to_arrays())
+                    np.savez(fh, **self._to_arrays())  # noisy floats do not compress
             else:
                 import scipy.io
 
@@ -305,7 +311,9 @@ class Episode:
                 metadata = json.loads(str(np.asarray(data["metadata_json"]).reshape(())))
             except (ValueError, TypeError):
                 metadata = {}
-        return cls(t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays)
+        return cls(
+            t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays
+        )
 
     @classmethod
     def _read_csv(cls, path: Path) -> Episode:
@@ -314,7 +322,9 @@ class Episode:
             try:
                 header = [h.strip() for h in next(reader)]
             except StopIteration:
-                raise EpisodeFormatError(f"{path} is empty; expected a header t,ft,fd,e,u,x[,n]") from None
+                raise EpisodeFormatError(
+                    f"{path} is empty; expected a header t,ft,fd,e,u,x[,n]"
+                ) from None
         missing = [c for c in ("t", *SIGNALS) if c not in header]
         if missing:
             raise EpisodeFormatError(
@@ -326,7 +336,9 @@ class Episode:
         except ValueError as exc:
             raise EpisodeFormatError(f"{path} has non-numeric or ragged rows: {exc}") from exc
         if data.shape[1] != len(header):
-            raise EpisodeFormatError(f"{path}: {data.shape[1]} columns but {len(header)} header names")
+            raise EpisodeFormatError(
+                f"{path}: {data.shape[1]} columns but {len(header)} header names"
+            )
         cols = {name: data[:, i] for i, name in enumerate(header)}
         return cls.from_arrays(cols, source=str(path))
 
@@ -353,4 +365,6 @@ def _read_multisine(data: dict[str, Any], name: str, source: str) -> Multisine |
             float(np.asarray(data.get(keys[3], 81.92)).reshape(())),
         )
     except (KeyError, TypeError, ValueError) as exc:
-        raise EpisodeFormatError(f"{source}: bad {name} forcing-function definition: {exc}") from exc
+        raise EpisodeFormatError(
+            f"{source}: bad {name} forcing-function definition: {exc}"
+        ) from exc

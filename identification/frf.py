@@ -19,7 +19,9 @@ def _complex_json(h: NDArray[np.complex128]) -> dict[str, Any]:
 
 def _from_complex_json(d: Any, name: str) -> NDArray[np.complex128]:
     if not isinstance(d, dict) or "re" not in d or "im" not in d:
-        raise ValueError(f"{name} must be an object with 're' and 'im' arrays; got {type(d).__name__}")
+        raise ValueError(
+            f"{name} must be an object with 're' and 'im' arrays; got {type(d).__name__}"
+        )
     return np.asarray(d["re"], dtype=float) + 1j * np.asarray(d["im"], dtype=float)
 
 
@@ -70,14 +72,18 @@ class FrequencyResponseEstimate:
             if v is not None:
                 v = np.asarray(v, dtype=complex)
                 if v.shape[-1] != omega.size:
-                    raise ValueError(f"{name} has {v.shape[-1]} frequencies; omega has {omega.size}")
+                    raise ValueError(
+                        f"{name} has {v.shape[-1]} frequencies; omega has {omega.size}"
+                    )
                 object.__setattr__(self, name, v)
         for name in ("std_mag_Hpe", "std_mag_Hpx", "std_phase_Hpe", "std_phase_Hpx"):
             v = getattr(self, name)
             if v is not None:
                 v = np.asarray(v, dtype=float)
                 if v.shape[-1] != omega.size:
-                    raise ValueError(f"{name} has {v.shape[-1]} frequencies; omega has {omega.size}")
+                    raise ValueError(
+                        f"{name} has {v.shape[-1]} frequencies; omega has {omega.size}"
+                    )
                 object.__setattr__(self, name, v)
 
     @property
@@ -91,12 +97,20 @@ class FrequencyResponseEstimate:
             raise IndexError("this estimate has no runs axis")
         vals = {}
         for name in (
-            "Hpe", "Hpx", "std_mag_Hpe", "std_mag_Hpx", "std_phase_Hpe", "std_phase_Hpx",
-            "bias_Hpe", "bias_Hpx",
+            "Hpe",
+            "Hpx",
+            "std_mag_Hpe",
+            "std_mag_Hpx",
+            "std_phase_Hpe",
+            "std_phase_Hpx",
+            "bias_Hpe",
+            "bias_Hpx",
         ):
             v = getattr(self, name)
             vals[name] = None if v is None else (v[i] if v.ndim > 1 else v)
-        return FrequencyResponseEstimate(omega=self.omega, method=self.method, settings=self.settings, **vals)
+        return FrequencyResponseEstimate(
+            omega=self.omega, method=self.method, settings=self.settings, **vals
+        )
 
     def to_frd(self, which: str = "Hpe") -> Any:
         """The estimate of ``which`` (``"Hpe"`` or ``"Hpx"``) as ``control.FrequencyResponseData``."""

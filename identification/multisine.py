@@ -79,9 +79,13 @@ class Multisine:
             )
         if np.any(amplitude < 0):
             raise ValueError(f"Multisine amplitude must be non-negative; got {amplitude}")
-        phase = np.zeros_like(amplitude) if self.phase is None else _as_1d_float("phase", self.phase)
+        phase = (
+            np.zeros_like(amplitude) if self.phase is None else _as_1d_float("phase", self.phase)
+        )
         if phase.shape != k.shape:
-            raise ValueError(f"Multisine phase must have one entry per k ({k.size}); got {phase.size}")
+            raise ValueError(
+                f"Multisine phase must have one entry per k ({k.size}); got {phase.size}"
+            )
         if isinstance(self.period, bool) or not isinstance(self.period, (int, float, np.floating)):
             raise TypeError(f"Multisine period must be a number of seconds; got {self.period!r}")
         if not np.isfinite(self.period) or self.period <= 0:

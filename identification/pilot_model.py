@@ -130,7 +130,9 @@ class PilotModelParameters:
                 f"expected {len(FIT_PARAMETER_NAMES)} parameters {FIT_PARAMETER_NAMES}; "
                 f"got shape {theta.shape}"
             )
-        return dataclasses.replace(self, **dict(zip(FIT_PARAMETER_NAMES, theta.tolist(), strict=True)))
+        return dataclasses.replace(
+            self, **dict(zip(FIT_PARAMETER_NAMES, theta.tolist(), strict=True))
+        )
 
     def to_dict(self) -> dict[str, float]:
         """All nine parameters as a plain dict."""

@@ -111,9 +111,13 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         **task_kwargs: Any,
     ) -> None:
         if task is not None and task_kwargs:
-            raise TypeError(f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}")
+            raise TypeError(
+                f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}"
+            )
         if task is None:
-            task_kwargs = {k: v for k, v in task_kwargs.items() if v is not None or k == "measurement_time"}
+            task_kwargs = {
+                k: v for k, v in task_kwargs.items() if v is not None or k == "measurement_time"
+            }
             try:
                 task = TrackingTask(**task_kwargs)
             except TypeError as exc:
@@ -164,7 +168,9 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         task = self._episode_task
         k = self._k
         if k >= task.total_steps or not self._ft:
-            raise RuntimeError("step() called on a finished or un-reset episode; call reset() first")
+            raise RuntimeError(
+                "step() called on a finished or un-reset episode; call reset() first"
+            )
         a = check_action(action, (1,))
         u = task.max_control * min(max(float(a[0]), -1.0), 1.0)
         ft, fd, x = self._ft[k], self._fd[k], self._x

@@ -103,7 +103,9 @@ class TrackingTask:
             )
         overlap = np.intersect1d(self.target.k, self.disturbance.k)
         if overlap.size:
-            raise ValueError(f"target and disturbance share the frequency indices k={overlap.tolist()}")
+            raise ValueError(
+                f"target and disturbance share the frequency indices k={overlap.tolist()}"
+            )
         for name in ("dt", "Kc", "run_in", "control_weight", "max_control"):
             object.__setattr__(self, name, _number(name, getattr(self, name)))
         for name in ("motion_cues", "error_rate", "random_phases"):
@@ -111,6 +113,13 @@ class TrackingTask:
                 raise TypeError(f"{name} must be True or False; got {getattr(self, name)!r}")
         if self.dt <= 0:
             raise ValueError(f"dt must be > 0 s; got {self.dt}")
+        nyquist = np.pi / self.dt
+        top = max(self.target.omega.max(initial=0), self.disturbance.omega.max(initial=0))
+        if top >= nyquist:
+            raise ValueError(
+                f"highest forcing frequency {top:.4g} rad/s is at or above the Nyquist "
+                f"frequency {nyquist:.4g} rad/s of dt={self.dt} s"
+            )
         if self.Kc == 0:
             raise ValueError("Kc must be non-zero")
         if self.max_control <= 0:
@@ -120,9 +129,15 @@ class TrackingTask:
         if self.run_in < 0:
             raise ValueError(f"run_in must be >= 0 s; got {self.run_in}")
         if not _is_whole(self.run_in / self.dt):
-            raise ValueError(f"run_in must be a whole number of samples of dt={self.dt} s; got {self.run_in} s")
+            raise ValueError(
+                f"run_in must be a whole number of samples of dt={self.dt} s; got {self.run_in} s"
+            )
         period = self.target.period
-        tm = period if self.measurement_time is None else _number("measurement_time", self.measurement_time)
+        tm = (
+            period
+            if self.measurement_time is None
+            else _number("measurement_time", self.measurement_time)
+        )
         if tm <= 0:
             raise ValueError(f"measurement_time must be > 0 s; got {tm}")
         if not _is_whole(tm / period):
@@ -131,15 +146,10 @@ class TrackingTask:
                 f"DFT has no leakage; got {tm} s = {tm / period:.4g} periods"
             )
         if not _is_whole(tm / self.dt):
-            raise ValueError(f"measurement_time {tm} s is not a whole number of samples of {self.dt} s")
-        object.__setattr__(self, "measurement_time", tm)
-        nyquist = np.pi / self.dt
-        top = max(self.target.omega.max(initial=0), self.disturbance.omega.max(initial=0))
-        if top >= nyquist:
             raise ValueError(
-                f"highest forcing frequency {top:.4g} rad/s is at or above the Nyquist "
-                f"frequency {nyquist:.4g} rad/s of dt={self.dt} s"
+                f"measurement_time {tm} s is not a whole number of samples of {self.dt} s"
             )
+        object.__setattr__(self, "measurement_time", tm)
 
     # ------------------------------------------------------------ derived
     @property
@@ -183,13 +193,17 @@ class TrackingTask:
             raise TypeError(f"reset options must be a dict; got {type(options).__name__}")
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; expected some of {sorted(RESET_OPTIONS)}")
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; expected some of {sorted(RESET_OPTIONS)}"
+            )
         for key, value in options.items():
             types = RESET_OPTIONS[key]
             ok = isinstance(value, types) and not (bool not in types and isinstance(value, bool))
             if not ok:
                 names = " or ".join(t.__name__ for t in types)
-                raise TypeError(f"reset option {key!r} must be {names}; got {type(value).__name__} {value!r}")
+                raise TypeError(
+                    f"reset option {key!r} must be {names}; got {type(value).__name__} {value!r}"
+                )
         return dataclasses.replace(self, **options)
 
 

@@ -39,11 +39,17 @@ class RollTrackingVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, *, task: TrackingTask | None = None, **task_kwargs: Any):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or num_envs < 1
+        ):
             raise ValueError(f"num_envs must be a positive integer; got {num_envs!r}")
         task_kwargs.pop("render_mode", None)
         if task is not None and task_kwargs:
-            raise TypeError(f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}")
+            raise TypeError(
+                f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}"
+            )
         if task is None:
             task = TrackingTask(**{k: v for k, v in task_kwargs.items() if v is not None})
         self.task = task
@@ -103,7 +109,9 @@ class RollTrackingVectorEnv(VectorEnv):
 
     def step(
         self, actions: Any
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict]:
+    ) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict
+    ]:
         if self._k < 0:
             raise RuntimeError("step() called before reset(); call reset() first")
         b = self.num_envs

@@ -1,0 +1,163 @@
+"""The ``mlid`` command line: simulate, identify, fit.
+
+Every user error (bad arguments, unreadable files) ends with a one-line message on stderr and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+class CliError(Exception):
+    """A user error reported as ``mlid: error: ...`` with exit status 2."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
+    return value
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number; got {text!r}")
+    return value
+
+
+def _out_path(text: str, suffixes: Sequence[str]) -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in suffixes:
+        raise CliError(f"--out {text!r}: unknown suffix; expected one of {', '.join(suffixes)}")
+    if not path.parent.exists():
+        raise CliError(f"--out {text!r}: directory {str(path.parent)!r} does not exist")
+    return path
+
+
+# ------------------------------------------------------------------ simulate
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from agents.simulation import iter_pilot_model_chunks
+    from identification.episode import SIGNALS
+    from mlid_env.task import TrackingTask
+
+    out = _out_path(args.out, (".npz", ".csv", ".mat"))
+    if out.suffix.lower() == ".csv" and args.runs != 1:
+        raise CliError(
+            f"a .csv file holds one run; asked for --runs {args.runs} (use .npz or .mat)"
+        )
+    if not 0.0 <= args.remnant_ratio <= 0.9:
+        raise CliError(f"--remnant-ratio must be in [0, 0.9]; got {args.remnant_ratio}")
+    try:
+        task = TrackingTask(motion_cues=True, run_in=args.run_in)
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"--run-in: {exc}") from None
+    t0 = time.perf_counter()
+    chunks = iter_pilot_model_chunks(
+        args.runs,
+        task=task,
+        remnant_ratio=args.remnant_ratio,
+        seed=args.seed,
+        steady_state=not args.from_rest,
+        chunk_size=min(args.runs, 2000),
+    )
+    show = args.runs >= 200 and not args.quiet
+    bar = None
+    if show:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=args.runs, desc="simulate", unit="run", file=sys.stderr)
+    parts = []
+    for ep in chunks:
+        parts.append(ep)
+        if bar is not None:
+            bar.update(ep.n_runs)
+    if bar is not None:
+        bar.close()
+    import dataclasses
+
+    sig = {k: np.concatenate([getattr(p, k) for p in parts]) for k in (*SIGNALS, "n")}
+    episode = dataclasses.replace(parts[0], **sig)
+    if args.runs == 1:
+        episode = episode.run(0)
+    episode.save(out)
+    wall = time.perf_counter() - t0
+    st = episode.stacked()
+    ratio = st.n.var(axis=1) / st.u.var(axis=1)
+    rms_e = np.sqrt(np.mean(st.e**2, axis=1))
+    rms_u = np.sqrt(np.mean(st.u**2, axis=1))
+    if not args.quiet:
+        print(f"mlid simulate: {args.runs} run(s) of the pilot model, seed {args.seed}")
+        print(f"  window        {st.n_samples} samples at dt = {st.dt} s ({st.duration:.2f} s)")
+        print(
+            f"  start         {'from rest, run-in ' + str(args.run_in) + ' s' if args.from_rest else 'periodic steady state'}"
+        )
+        print(f"  RMS e         {rms_e.mean():.4f} rad (mean over runs)")
+        print(f"  RMS u         {rms_u.mean():.4f} (mean over runs)")
+        print(f"  var(n)/var(u) {ratio.mean():.4f} (asked {args.remnant_ratio})")
+        print(f"  wrote         {out} in {wall:.1f} s")
+    return 0
+
+
+# ---------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mlid",
+        description="Multiloop identification of human (and not so human) pilots.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("simulate", help="fly the pilot model through the roll-tracking env")
+    p.add_argument("--runs", type=_positive_int, default=1, help="number of runs (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="remnant seed (default 0)")
+    p.add_argument(
+        "--remnant-ratio", type=_float, default=0.1, help="var(n)/var(u) in [0, 0.9] (default 0.1)"
+    )
+    p.add_argument(
+        "--run-in",
+        type=_float,
+        default=8.08,
+        help="run-in before the window [s] (default 8.08); with the default steady-state start "
+        "the window is periodic and the run-in only sets its time origin",
+    )
+    p.add_argument(
+        "--from-rest",
+        action="store_true",
+        help="start from rest after --run-in instead of the periodic steady state",
+    )
+    p.add_argument("--out", required=True, help="output file: .npz, .csv (one run) or .mat")
+    p.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
+    p.set_defaults(func=_cmd_simulate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mlid`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CliError as exc:
+        parser.exit(2, f"mlid: error: {exc}\n")
+    except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
+        parser.exit(2, f"mlid: error: {exc}\n")
+    return 2  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

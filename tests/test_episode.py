@@ -1,0 +1,104 @@
+"""Episode records and their file formats (.npz, .csv, .mat)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from identification import Episode, EpisodeFormatError, Multisine
+
+
+def _episode(runs: int = 2, with_n: bool = True) -> Episode:
+    rng = np.random.default_rng(0)
+    shape = (runs, 64) if runs > 1 else (64,)
+    sig = {k: rng.standard_normal(shape) for k in ("ft", "fd", "e", "u", "x")}
+    return Episode(
+        t=0.01 * np.arange(64),
+        dt=0.01,
+        n=rng.standard_normal(shape) if with_n else None,
+        target=Multisine([1, 3], [0.1, 0.2], [0.3, 0.4], period=0.64),
+        disturbance=Multisine([2, 5], [0.05, 0.06], period=0.64),
+        metadata={"pilot": "test"},
+        **sig,
+    )
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_roundtrip_multi_run(tmp_path: Path, suffix: str) -> None:
+    ep = _episode()
+    back = Episode.load(ep.save(tmp_path / f"ep{suffix}"))
+    for name in ("t", "ft", "fd", "e", "u", "x", "n"):
+        assert_array_equal(getattr(back, name), getattr(ep, name))
+    assert back.dt == ep.dt and back.target == ep.target and back.disturbance == ep.disturbance
+    assert back.metadata == {"pilot": "test"}
+
+
+def test_csv_roundtrip_and_header(tmp_path: Path) -> None:
+    ep = _episode(runs=1)
+    path = ep.save(tmp_path / "run.csv")
+    assert path.read_text().splitlines()[0] == "t,ft,fd,e,u,x,n"
+    back = Episode.load(path)
+    assert_allclose(back.u, ep.u, rtol=1e-15)  # %.17g round-trips doubles exactly
+    assert back.dt == pytest.approx(0.01)
+    no_n = _episode(runs=1, with_n=False).save(tmp_path / "human.csv")
+    assert Episode.load(no_n).n is None
+
+
+def test_user_csv_without_n_and_mat_squeezed_single_run(tmp_path: Path) -> None:
+    import scipy.io
+
+    t = 0.01 * np.arange(10)
+    scipy.io.savemat(
+        tmp_path / "h.mat",
+        {k: np.ones(10) * i for i, k in enumerate("ft fd e u x".split())} | {"t": t},
+    )
+    ep = Episode.load(tmp_path / "h.mat")
+    assert ep.n_runs == 1 and ep.dt == pytest.approx(0.01)
+
+
+def test_average_and_run_selection() -> None:
+    ep = _episode(runs=3)
+    avg = ep.average()
+    assert_allclose(avg.u, ep.u.mean(axis=0))
+    assert avg.metadata["averaged_runs"] == 3
+    assert_array_equal(ep.run(1).e, ep.e[1])
+    with pytest.raises(IndexError, match="3 runs"):
+        ep.run(5)
+
+
+def test_bad_files(tmp_path: Path) -> None:
+    ep = _episode()
+    with pytest.raises(EpisodeFormatError, match="unknown episode file suffix '.txt'"):
+        ep.save(tmp_path / "ep.txt")
+    with pytest.raises(EpisodeFormatError, match="one run"):
+        ep.save(tmp_path / "ep.csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,ft,fd,e,u\n0,0,0,0,0\n0.01,0,0,0,0\n")
+    with pytest.raises(EpisodeFormatError, match=r"lacks the column\(s\) \['x'\]"):
+        Episode.load(bad)
+    np.savez(
+        tmp_path / "bad.npz", ft=np.ones(3), fd=np.ones(3), e=np.ones(3), u=np.ones(3), dt=0.01
+    )
+    with pytest.raises(EpisodeFormatError, match=r"lacks the signal\(s\) \['x'\]"):
+        Episode.load(tmp_path / "bad.npz")
+    with pytest.raises(FileNotFoundError, match="no episode file"):
+        Episode.load(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_text("not a zip")
+    with pytest.raises(EpisodeFormatError, match="not a readable .npz"):
+        Episode.load(tmp_path / "junk.npz")
+
+
+def test_bad_arrays() -> None:
+    t = 0.01 * np.arange(5)
+    ok = {k: np.zeros(5) for k in ("ft", "fd", "e", "u", "x")}
+    with pytest.raises(EpisodeFormatError, match="NaN or infinite"):
+        Episode(t=t, dt=0.01, **{**ok, "u": np.array([0, np.nan, 0, 0, 0])})
+    with pytest.raises(EpisodeFormatError, match="same shape"):
+        Episode(t=t, dt=0.01, **{**ok, "x": np.zeros(4)})
+    with pytest.raises(EpisodeFormatError, match="uniformly spaced"):
+        Episode(t=np.array([0, 0.01, 0.03, 0.04, 0.05]), dt=0.01, **ok)
+    with pytest.raises(EpisodeFormatError, match="dt must be positive"):
+        Episode(t=t, dt=-0.01, **ok)

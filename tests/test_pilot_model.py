@@ -1,0 +1,142 @@
+"""The discrete pilot model against its continuous definition (Fig. 5, Table 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+from numpy.testing import assert_allclose
+
+from agents.discretization import foh_delay_discretize
+from agents.pilot_model import PilotModelPilot
+from identification import PilotModelParameters
+from mlid_env import PAPER_DISTURBANCE, PAPER_TARGET, RollTrackingEnv
+
+OMEGA = np.sort(np.r_[PAPER_TARGET.omega, PAPER_DISTURBANCE.omega])
+
+
+def _run_filter(filt, v: np.ndarray) -> np.ndarray:
+    """Run a DelayedFilter over samples v (zero history before the start)."""
+    m = filt.m
+    pad = np.r_[np.zeros(m + 2), v]
+    s = np.zeros(filt.n_states)
+    y = np.empty(v.size)
+    for k in range(v.size):
+        V = pad[[k + 2, k + 1, k]]  # v_{k-m}, v_{k-m-1}, v_{k-m-2}
+        s = filt.Phi @ s + filt.G @ V
+        y[k] = filt.C @ s + filt.D * ((1 - filt.alpha) * V[0] + filt.alpha * V[1])
+    return y
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.013, 0.325, 0.29])
+def test_foh_delay_discretisation_is_exact_for_piecewise_linear_input(delay: float) -> None:
+    # Reference: lsim on a 40x finer grid of the delayed piecewise-linear interpolant.
+    # lsim interpolates its input linearly, so it is exact where all kinks are grid points
+    # (delays that are multiples of dt/40); 0.013 s is not, which bounds that error by the
+    # fine grid's own interpolation error (1e-6 relative).
+    dt, fine = 0.01, 40
+    num, den = [0.17 * 144 * 2.93, 0.17 * 144], [1.0, 7.2, 144.0]
+    rng = np.random.default_rng(0)
+    v = np.cumsum(rng.standard_normal(300)) * 0.01
+    v[:5] = 0.0  # start at rest: both conventions agree on the input before t = 0
+    filt = foh_delay_discretize(num, den, delay, dt)
+    y = _run_filter(filt, v)
+    t_fine = np.arange(300 * fine) * dt / fine
+    w = np.interp(t_fine - delay, dt * np.arange(300), v, left=0.0)
+    _, y_ref, _ = scipy.signal.lsim((num, den), w, t_fine)
+    tol = 1e-10 if delay * fine / dt == round(delay * fine / dt) else 1e-5
+    assert_allclose(y, y_ref[::fine], atol=tol * np.abs(y_ref).max())
+
+
+def test_discrete_frf_is_within_triangle_hold_error() -> None:
+    # The FOH (triangle-hold) equivalent scales a sampled sinusoid by sinc^2(w dt/2)
+    # ~ 1 - (w dt)^2/12: 0.22 % at 16.3 rad/s. Both paths must show exactly that, no more.
+    p = PilotModelParameters()
+    pilot = PilotModelPilot(p)
+    hpe, hpx = pilot.frf(OMEGA)
+    bound = (OMEGA * pilot.dt) ** 2 / 12 * 1.01 + 1e-6
+    assert np.all(np.abs(hpe / p.Hpe(OMEGA) - 1) <= bound)
+    assert np.all(np.abs(hpx / p.Hpx(OMEGA) - 1) <= bound)
+
+
+def test_pilot_relation_noise_free(noise_free_episode, true_params) -> None:
+    # U = Hpe E - Hpx X at the 24 input frequencies (Eq. 1 with N = 0), continuous Table 1
+    # FRFs, within 1 %. Measured: 0.23 % at 16.3 rad/s -- the triangle-hold factor above
+    # (the ZOH plant's sampled roll rate adds a Tustin-like (w dt)^2/12 of the other sign on
+    # the vestibular path).
+    ep = noise_free_episode.stacked()
+    k = np.round(OMEGA / (2 * np.pi / ep.duration)).astype(int)
+    U, E, X = (np.fft.rfft(getattr(ep, s)[0])[k] for s in ("u", "e", "x"))
+    predicted = true_params.Hpe(OMEGA) * E - true_params.Hpx(OMEGA) * X
+    rel = np.abs(U - predicted) / np.abs(U)
+    assert rel.max() < 0.01
+    assert rel.max() == pytest.approx(0.0023, abs=0.0005)
+
+
+def test_closed_loop_against_continuous_and_sampled_data_analysis(
+    noise_free_episode, true_params
+) -> None:
+    """The 100 Hz loop equals its sampled-data prediction to rounding and lies up to 9 % from
+    the continuous loop of TASK_SPEC at the highest input frequencies.
+
+    The difference is the zero-order hold of the plant input: ``Hc_d(e^{jwT}) ~ Hc(jw)
+    e^{-jwT/2}``, a half-sample (5 ms) delay that costs 4.7 deg of phase at 16.3 rad/s where
+    the closed loop is sensitive. Adding that delay to the continuous ``Hc`` brings the
+    continuous prediction within 0.4 % of the simulation.
+    """
+    ep = noise_free_episode.stacked()
+    dt = ep.dt
+    pilot = PilotModelPilot(true_params)
+    for ms, name in ((PAPER_TARGET, "ft"), (PAPER_DISTURBANCE, "fd")):
+        w = ms.omega
+        k = ms.k
+        F = np.fft.rfft(getattr(ep, name)[0])[k]
+        X = np.fft.rfft(ep.x[0])[k] / F
+        z = np.exp(1j * w * dt)
+        hc_d = 4 * dt**2 / 2 * (z + 1) / (z - 1) ** 2  # ZOH double integrator
+        hpe_d = pilot.visual.frf(w, dt)
+        hpx_d = pilot.vestibular.frf(w, dt) * (2 / dt) * (z - 1) / (z + 1)  # p = ZOH-exact rate
+        den = 1 + hc_d * (hpe_d + hpx_d)
+        x_pred = hc_d * hpe_d / den if name == "ft" else hc_d / den
+        assert_allclose(X, x_pred, rtol=1e-9)  # same discrete loop: rounding only
+        cont = true_params.closed_loop(w)[f"x_{name}"]
+        dev = np.abs(X / cont - 1)
+        assert dev[:4].max() < 0.005 and 0.03 < dev.max() < 0.10
+        hc_half = 4 / (1j * w) ** 2 * np.exp(-1j * w * dt / 2)
+        L = hc_half * (true_params.Hpe(w) + true_params.Hpx(w))
+        half = hc_half * true_params.Hpe(w) / (1 + L) if name == "ft" else hc_half / (1 + L)
+        assert np.abs(X / half - 1).max() < 0.004
+
+
+def test_pilot_flies_single_env_same_as_batched() -> None:
+    env = RollTrackingEnv(motion_cues=True)
+    obs, _ = env.reset()
+    single = PilotModelPilot(obs_names=env.task.obs_names)
+    batched = PilotModelPilot(obs_names=env.task.obs_names, num_envs=3)
+    for _ in range(400):
+        a1 = single(obs)
+        a3 = batched(np.repeat(obs[None], 3, axis=0))
+        assert a1.shape == (1,) and a3.shape == (3, 1)
+        # BLAS may sum in another order for another batch width: rounding only.
+        assert_allclose(a3[:, 0], a1[0], rtol=1e-12, atol=1e-15)
+        obs, *_ = env.step(a1)
+
+
+def test_pilot_model_bad_input() -> None:
+    with pytest.raises(ValueError, match="motion_cues=True"):
+        PilotModelPilot(obs_names=("e",))
+    with pytest.raises(ValueError, match="needs the error"):
+        PilotModelPilot(obs_names=("roll_rate",))
+    with pytest.raises(TypeError, match="PilotModelParameters"):
+        PilotModelPilot(params={"Kv": 0.17})
+    with pytest.raises(ValueError, match="tau_v must be >= 0"):
+        PilotModelParameters(tau_v=-0.1)
+    with pytest.raises(TypeError, match="Kv must be a number"):
+        PilotModelParameters(Kv="0.17")
+    pilot = PilotModelPilot(num_envs=2)
+    with pytest.raises(ValueError, match="remnant must have shape"):
+        pilot.reset(np.zeros((100, 3)))
+    with pytest.raises(ValueError, match="delay must be"):
+        foh_delay_discretize([1.0], [1.0, 1.0], -0.1, 0.01)
+    # A visual-only pilot (Km = 0) flies without motion cues.
+    PilotModelPilot(PilotModelParameters(Km=0.0), obs_names=("e",))
