@@ -104,9 +104,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"mlid simulate: {args.runs} run(s) of the pilot model, seed {args.seed}")
         print(f"  window        {st.n_samples} samples at dt = {st.dt} s ({st.duration:.2f} s)")
-        print(
-            f"  start         {'from rest, run-in ' + str(args.run_in) + ' s' if args.from_rest else 'periodic steady state'}"
-        )
+        start = f"from rest, run-in {args.run_in} s" if args.from_rest else "periodic steady state"
+        print(f"  start         {start}")
         print(f"  RMS e         {rms_e.mean():.4f} rad (mean over runs)")
         print(f"  RMS u         {rms_u.mean():.4f} (mean over runs)")
         print(f"  var(n)/var(u) {ratio.mean():.4f} (asked {args.remnant_ratio})")

@@ -64,7 +64,7 @@ class DelayedFilter:
         return int(self.Phi.shape[0])
 
     def frf(self, omega: ArrayLike, dt: float) -> NDArray[np.complex128]:
-        """Frequency response of the discrete recursion at ``omega`` [rad/s] (``z = e^{j omega dt}``)."""
+        """Frequency response of the recursion at ``omega`` [rad/s], ``z = e^{j omega dt}``."""
         z = np.exp(1j * np.asarray(omega, dtype=float) * dt)
         out = np.empty(z.shape, dtype=complex)
         eye = np.eye(self.n_states)

@@ -180,7 +180,7 @@ class PilotModelPilot:
         return u
 
     def __call__(self, obs: ArrayLike) -> NDArray[np.float64]:
-        """Normalised action ``u / max_control``: shape ``(1,)`` for one env, else ``(num_envs, 1)``."""
+        """Normalised action ``u / max_control``: ``(1,)`` for one env, else ``(num_envs, 1)``."""
         u = self.control(obs)
         u /= self.max_control
         return u.reshape(-1, 1) if np.ndim(obs) > 1 else u.reshape(1)

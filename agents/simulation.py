@@ -136,7 +136,7 @@ def record(
 
 
 def steady_state_run_in(task: TrackingTask, tolerance: float = 1e-9) -> float:
-    """A run-in [s] of ``task.run_in`` plus whole periods long enough for ``e^{-t/6 s} < tolerance``."""
+    """``task.run_in`` plus whole periods, long enough for ``e^{-t/6 s} < tolerance`` [s]."""
     need = -np.log(tolerance) * SLOWEST_TIME_CONSTANT
     periods = max(0, int(np.ceil((need - task.run_in) / task.target.period)))
     return task.run_in + periods * task.target.period

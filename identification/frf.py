@@ -113,7 +113,7 @@ class FrequencyResponseEstimate:
         )
 
     def to_frd(self, which: str = "Hpe") -> Any:
-        """The estimate of ``which`` (``"Hpe"`` or ``"Hpx"``) as ``control.FrequencyResponseData``."""
+        """``which`` (``"Hpe"`` or ``"Hpx"``) as a ``control.FrequencyResponseData``."""
         import control
 
         if which not in ("Hpe", "Hpx"):

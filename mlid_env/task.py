@@ -194,7 +194,8 @@ class TrackingTask:
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
             raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; expected some of {sorted(RESET_OPTIONS)}"
+                f"unknown reset option(s) {sorted(unknown)}; "
+                f"expected some of {sorted(RESET_OPTIONS)}"
             )
         for key, value in options.items():
             types = RESET_OPTIONS[key]

@@ -71,7 +71,7 @@ def test_average_and_run_selection() -> None:
 
 def test_bad_files(tmp_path: Path) -> None:
     ep = _episode()
-    with pytest.raises(EpisodeFormatError, match="unknown episode file suffix '.txt'"):
+    with pytest.raises(EpisodeFormatError, match=r"unknown episode file suffix '\.txt'"):
         ep.save(tmp_path / "ep.txt")
     with pytest.raises(EpisodeFormatError, match="one run"):
         ep.save(tmp_path / "ep.csv")
@@ -87,7 +87,7 @@ def test_bad_files(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="no episode file"):
         Episode.load(tmp_path / "missing.npz")
     (tmp_path / "junk.npz").write_text("not a zip")
-    with pytest.raises(EpisodeFormatError, match="not a readable .npz"):
+    with pytest.raises(EpisodeFormatError, match=r"not a readable \.npz"):
         Episode.load(tmp_path / "junk.npz")
 
 
