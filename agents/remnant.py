@@ -19,9 +19,10 @@ __all__ = ["REMNANT_DEN", "REMNANT_NUM", "remnant_filter", "unit_remnant"]
 REMNANT_NUM = (0.6, 0.2)
 REMNANT_DEN = tuple(np.polymul([1.5, 1.0], [0.4, 1.0]).tolist())
 
-#: Settling time prepended to every remnant realisation [s] (13 time constants of 1.5 s),
+#: Settling time prepended to every remnant realisation [s]: 6.7 time constants of the
+#: slowest pole (1.5 s), variance within 2e-6 of stationary,
 #: so each run's remnant starts in its stationary state.
-_WARMUP = 20.0
+_WARMUP = 10.0
 
 
 def remnant_filter(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

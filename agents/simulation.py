@@ -52,7 +52,6 @@ __all__ = [
 SLOWEST_TIME_CONSTANT = 6.0
 #: E var(n) / E var(u_n) of Table 1's loop: the largest remnant ratio r (definition "n").
 EXPECTED_REACH = 0.36
-_BLOCK = 256
 
 
 class RemnantRatioError(ValueError):
@@ -64,6 +63,32 @@ def _window_multisine(ms: Multisine, t0: float) -> Multisine:
     return ms.with_phase(np.mod(ms.phase + ms.omega * t0, 2 * np.pi))
 
 
+def _fly(
+    task: TrackingTask,
+    policy: Callable[[NDArray[np.float64]], Any],
+    runs: int,
+    *,
+    seed: int | None = None,
+    reset: Callable[[], None] | None = None,
+) -> dict[str, NDArray[np.float64]]:
+    """Fly ``runs`` runs; the window's signals time-major, ``(samples, runs)`` C-contiguous."""
+    env = RollTrackingVectorEnv(runs, task=task)
+    obs, _ = env.reset(seed=seed)
+    if reset is not None:
+        reset()
+    n0, nm = task.run_in_steps, task.measurement_steps
+    # One contiguous row per step; episodes get (runs, samples) views of these (transposes,
+    # no copy). Fresh memory is costly, so nothing else of this size is allocated.
+    rows = {name: np.empty((nm, runs)) for name in SIGNALS}
+    for _ in range(n0):
+        obs, *_ = env.step(policy(obs))
+    for j in range(nm):
+        obs, _, _, _, info = env.step(policy(obs))
+        for name in SIGNALS:
+            rows[name][j] = info[name]
+    return rows
+
+
 def record(
     task: TrackingTask,
     policy: Callable[[NDArray[np.float64]], Any],
@@ -73,7 +98,6 @@ def record(
     reset: Callable[[], None] | None = None,
     keep_n: NDArray[np.float64] | None = None,
     metadata: dict[str, Any] | None = None,
-    out: dict[str, NDArray[np.float64]] | None = None,
 ) -> Episode:
     """Fly ``policy`` for ``runs`` runs in one vector env and record the measurement window.
 
@@ -93,37 +117,12 @@ def record(
         Remnant ``(total_steps, runs)`` to store in the episode (measurement window).
     metadata : dict, optional
         Provenance stored in the episode.
-    out : dict of ndarray, optional
-        Preallocated ``(runs, samples)`` arrays for the signals, filled in place (saves the
-        allocation of fresh memory in Monte Carlo loops).
     """
-    env = RollTrackingVectorEnv(runs, task=task)
-    obs, _ = env.reset(seed=seed)
-    if reset is not None:
-        reset()
     n0, nm = task.run_in_steps, task.measurement_steps
-    names = SIGNALS if keep_n is None else (*SIGNALS, "n")
-    if out is None:
-        out = {name: np.empty((runs, nm)) for name in names}
-    # Samples are collected in row blocks and written out block-transposed: contiguous
-    # writes per step and cache-friendly copies into the (runs, samples) arrays.
-    block = min(_BLOCK, nm)
-    rows = {name: np.empty((block, runs)) for name in SIGNALS}
+    rows = _fly(task, policy, runs, seed=seed, reset=reset)
+    out = {name: rows[name].T for name in SIGNALS}
     if keep_n is not None:
-        rows["n"] = keep_n[n0:]
-    for k in range(task.total_steps):
-        obs, _, _, _, info = env.step(policy(obs))
-        if k >= n0:
-            j = k - n0
-            jb = j % block
-            for name in SIGNALS:
-                rows[name][jb] = info[name]
-            if jb == block - 1 or j == nm - 1:
-                j0 = j - jb
-                for name in SIGNALS:
-                    out[name][:, j0 : j + 1] = rows[name][: jb + 1].T
-                if keep_n is not None:
-                    out["n"][:, j0 : j + 1] = rows["n"][j0 : j + 1].T
+        out["n"] = keep_n[n0 : n0 + nm].T
     t0 = n0 * task.dt
     return Episode(
         t=task.dt * np.arange(nm),
@@ -142,6 +141,12 @@ def steady_state_run_in(task: TrackingTask, tolerance: float = 1e-9) -> float:
     return task.run_in + periods * task.target.period
 
 
+def _column_var(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Variance of each column of a time-major ``(samples, runs)`` array, no temporaries."""
+    mean = x.mean(axis=0)
+    return np.einsum("ij,ij->j", x, x) / x.shape[0] - mean**2
+
+
 def remnant_gains(
     u_f: NDArray[np.float64],
     u_n0: NDArray[np.float64],
@@ -151,7 +156,9 @@ def remnant_gains(
 ) -> NDArray[np.float64]:
     """Per-run remnant gains ``g`` that set the remnant power ratio exactly in every run.
 
-    With ``u = u_f + g u_n0`` (window variances, means removed):
+    ``u_f`` is the deterministic control ``(samples,)``; ``u_n0`` and ``n0`` are the unit
+    remnant responses, time-major ``(samples, runs)``. With ``u = u_f + g u_n0`` (window
+    variances, means removed):
 
     * ``definition="n"``: ``var(g n0) = r var(u)`` (TASK_SPEC, Sec. V.A: "the total power of
       the remnant signal is scaled to 10 % of the power of the pilot control signal u");
@@ -169,11 +176,10 @@ def remnant_gains(
     """
     if definition not in ("n", "contribution"):
         raise ValueError(f"definition must be 'n' or 'contribution'; got {definition!r}")
-    uf = u_f - u_f.mean(axis=-1, keepdims=True)
-    un = u_n0 - u_n0.mean(axis=-1, keepdims=True)
-    var_un = np.mean(un**2, axis=-1)
+    uf = np.ravel(u_f) - np.mean(u_f)
+    var_un = _column_var(u_n0)
     if definition == "n":
-        var_n0 = n0.var(axis=-1)
+        var_n0 = _column_var(n0)
         a = var_n0 - r * var_un
         if np.any(a <= 0):
             reach = float(np.min(var_n0 / var_un))
@@ -185,8 +191,8 @@ def remnant_gains(
             )
     else:
         a = (1.0 - r) * var_un
-    b = -2 * r * np.mean(uf * un, axis=-1)
-    c = -r * np.mean(uf**2, axis=-1)
+    b = -2 * r * (uf @ u_n0) / uf.size  # uf has zero mean: no need to centre u_n0
+    c = -r * np.mean(uf**2)
     return (-b + np.sqrt(b**2 - 4 * a * c)) / (2 * a)
 
 
@@ -322,20 +328,18 @@ def iter_pilot_model_chunks(
             continue
         n0 = unit_remnant(rng, b, task.total_steps, task.dt)
         pilot = pilot_for(b)
-        noise = record(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), keep_n=n0)
-        del n0
+        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n))
+        rows["n"] = n0[task.run_in_steps : task.run_in_steps + nm]
         if g_common is None:
-            g = remnant_gains(det.u, noise.u, noise.n, remnant_ratio, remnant_definition)[:, None]
+            g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
         else:
-            g = np.full((b, 1), g_common)
+            g = np.full(b, g_common)
         out = {}
-        for name in (*SIGNALS, "n"):
-            arr = getattr(noise, name).base  # the writable array behind the read-only view
-            assert arr is not None
+        for name, arr in rows.items():  # in place: time-major, scaled and shifted
             arr *= g
             if name != "n":
-                arr += getattr(det, name)
-            out[name] = arr
+                arr += getattr(det, name)[0][:, None]
+            out[name] = arr.T
         _check_bounds(out["u"], task.max_control)
         yield dataclasses.replace(det, metadata=meta, **out)
 
