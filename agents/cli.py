@@ -113,6 +113,60 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------- reproduce
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from agents.report import write_report
+    from agents.study import StudyError, StudySettings, run_study
+
+    t0 = time.perf_counter()
+    try:
+        settings = StudySettings(
+            runs=args.runs,
+            seed=args.seed,
+            remnant_ratio=args.remnant_ratio,
+            chunk_size=args.chunk_size,
+        )
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    sweep_values: list[float] = []
+    if args.sweep_remnant:
+        try:
+            sweep_values = [float(v) for v in args.sweep_remnant.split(",") if v.strip()]
+        except ValueError:
+            raise CliError(
+                f"--sweep-remnant expects comma-separated numbers; got {args.sweep_remnant!r}"
+            ) from None
+        bad = [v for v in sweep_values if not 0 < v <= 0.9]
+        if bad:
+            raise CliError(f"--sweep-remnant values must be in (0, 0.9]; got {bad}")
+    out = Path(args.out)
+    try:
+        result = run_study(settings, out, progress=not args.quiet)
+        sweep = []
+        for r in sweep_values:
+            # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
+            # reachable for any r < 1; see README.
+            s_r = StudySettings(
+                runs=args.sweep_runs,
+                seed=args.seed,
+                remnant_ratio=r,
+                remnant_definition="contribution",
+                chunk_size=args.chunk_size,
+                arx_orders=result.arx_orders,
+            )
+            sweep.append((r, run_study(s_r, out / "sweep" / f"r{r:g}", progress=not args.quiet)))
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    summary = write_report(
+        result, out, sweep=sweep or None, extra_times={"total": time.perf_counter() - t0}
+    )
+    if not args.quiet:
+        print(f"mlid reproduce: {summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
+        print(f"  Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+        print(f"  report: {out / 'report.md'}")
+    return 0
+
+
 # ---------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -142,6 +196,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output file: .npz, .csv (one run) or .mat")
     p.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="the Monte Carlo study of the seed paper, Sec. V")
+    p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    p.add_argument("--remnant-ratio", type=_float, default=0.1, help="var(n)/var(u) (default 0.1)")
+    p.add_argument("--out", default="mlid-report", help="report directory (default ./mlid-report)")
+    p.add_argument("--chunk-size", type=_positive_int, default=250, help="runs per chunk")
+    p.add_argument(
+        "--sweep-remnant",
+        default="",
+        help="comma-separated remnant ratios for Figs. 14-15, e.g. 0.05,0.1,0.2,0.3,0.4,0.5",
+    )
+    p.add_argument("--sweep-runs", type=_positive_int, default=500, help="runs per sweep point")
+    p.add_argument("--quiet", action="store_true", help="no progress bars, no summary")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -23,7 +23,8 @@ model, built on two facts of the linear loop:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator
+import functools
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -253,13 +254,28 @@ def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
         raise ValueError(f"chunk_size must be a positive integer; got {chunk_size!r}")
 
 
+@functools.lru_cache(maxsize=8)
+def deterministic_part(
+    params: PilotModelParameters, task: TrackingTask, steady_state: bool = True
+) -> Episode:
+    """The noise-free run of the pilot model (one run), in the periodic steady state or not.
+
+    Cached per process: a Monte Carlo study asks for it once per chunk.
+    """
+    det_task = dataclasses.replace(task, run_in=steady_state_run_in(task)) if steady_state else task
+    pilot = PilotModelPilot(
+        params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=1
+    )
+    return record(det_task, pilot, 1, reset=pilot.reset)
+
+
 def iter_pilot_model_chunks(
     runs: int = 1,
     *,
     params: PilotModelParameters | None = None,
     task: TrackingTask | None = None,
     remnant_ratio: float = 0.1,
-    seed: int | None = 0,
+    seed: int | Sequence[int] | None = 0,
     steady_state: bool = True,
     chunk_size: int = 2000,
     remnant_scaling: str = "per-run",
@@ -293,15 +309,13 @@ def iter_pilot_model_chunks(
             params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=b
         )
 
-    # 1. Deterministic part, one run.
-    det_task = dataclasses.replace(task, run_in=steady_state_run_in(task)) if steady_state else task
-    pilot = pilot_for(1)
-    det = record(det_task, pilot, 1, reset=pilot.reset)
+    # 1. Deterministic part, one run (cached: identical for every chunk of a study).
+    det = deterministic_part(params, task, steady_state)
     meta = {
         "pilot": "pilot_model",
         "params": params.to_dict(),
         "remnant_ratio": float(remnant_ratio),
-        "seed": seed,
+        "seed": list(seed) if isinstance(seed, Sequence) else seed,
         "steady_state": bool(steady_state),
         "remnant_scaling": remnant_scaling,
         "remnant_definition": remnant_definition,
@@ -350,7 +364,7 @@ def simulate_pilot_model(
     params: PilotModelParameters | None = None,
     task: TrackingTask | None = None,
     remnant_ratio: float = 0.1,
-    seed: int | None = 0,
+    seed: int | Sequence[int] | None = 0,
     steady_state: bool = True,
     chunk_size: int = 2000,
     progress: bool = False,
@@ -371,8 +385,9 @@ def simulate_pilot_model(
     remnant_ratio : float
         Remnant power ratio ``r`` over the measurement window, in [0, 0.9]; see
         ``remnant_definition``.
-    seed : int or None
-        Seed of the remnant generator (``numpy.random.default_rng``).
+    seed : int, sequence of int, or None
+        Seed of the remnant generator (``numpy.random.default_rng``); a sequence such as
+        ``[study_seed, chunk_index]`` gives independent streams for parallel chunks.
     steady_state : bool
         Start the deterministic part in the periodic steady state (see module docstring);
         ``False`` flies the task's own run-in from rest, as the experiment does.
