@@ -7,6 +7,7 @@ exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -113,6 +114,121 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------ identify
+def _parse_orders(text: str) -> tuple[int, ...]:
+    try:
+        orders = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise CliError(f"--arx-orders expects NA,NBE,NBX,NKE,NKX integers; got {text!r}") from None
+    if len(orders) != 5:
+        raise CliError(f"--arx-orders expects 5 integers NA,NBE,NBX,NKE,NKX; got {len(orders)}")
+    return orders
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from identification.episode import Episode
+
+    episode = Episode.load(args.file)
+    out = _out_path(args.out, (".json",))
+    omega = None
+    if args.omega:
+        try:
+            lo, hi, n = (float(v) for v in args.omega.split(","))
+        except ValueError:
+            raise CliError(f"--omega expects LOW,HIGH,N (rad/s); got {args.omega!r}") from None
+        if not (0 < lo < hi) or n < 2:
+            raise CliError(f"--omega needs 0 < LOW < HIGH and N >= 2; got {args.omega!r}")
+        omega = np.logspace(np.log10(lo), np.log10(hi), int(n))
+    if args.method == "fc":
+        from identification.fourier import fc_identify
+
+        if omega is not None:
+            raise CliError(
+                "--omega applies to ARX only: FC estimates exist at the input frequencies"
+            )
+        if args.arx_orders:
+            raise CliError("--arx-orders applies to --method arx only")
+        est = fc_identify(episode, average=args.average)
+    else:
+        from identification.arx import arx_identify
+
+        orders = _parse_orders(args.arx_orders) if args.arx_orders else None
+        est = arx_identify(
+            episode,
+            orders=orders,
+            average=args.average,
+            omega=omega,
+            resample_to=args.resample_to,
+        )
+    est.save_json(out)
+    if args.plot:
+        from identification.plotting import bode_plot
+
+        plot_path = _out_path(args.plot, (".png",))
+        single = est if est.Hpe.ndim == 1 else est.run(0)
+        bode_plot([single], path=plot_path, title=f"{args.file}: {est.method.upper()}")
+    if not args.quiet:
+        runs = "" if est.n_runs is None else f" ({est.n_runs} runs)"
+        print(f"mlid identify: {est.method} estimate at {est.omega.size} frequencies{runs}")
+        print(f"  wrote {out}")
+    return 0
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from identification.fit import fit_pilot_model
+    from identification.frf import FrequencyResponseEstimate
+    from identification.metrics import crossover, crossover_of
+    from identification.pilot_model import hc_frf
+
+    est = FrequencyResponseEstimate.load_json(args.result)
+    out = _out_path(args.out, (".json",))
+    if est.Hpe.ndim != 1:
+        if args.run is None:
+            raise CliError(
+                f"{args.result} holds {est.n_runs} runs; choose one with --run I "
+                "(or identify with --average)"
+            )
+        est = est.run(args.run)
+    fit = fit_pilot_model(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
+    p = fit.parameters
+    d = fit.to_json_dict()
+    model = {
+        "Hpe": crossover_of(lambda w: p.Hpe(w) * hc_frf(w)),
+        "Hpx": crossover_of(lambda w: p.Hpx(w) * hc_frf(w)),
+    }
+    hc = hc_frf(est.omega)
+    data = {"Hpe": crossover(est.omega, est.Hpe * hc), "Hpx": crossover(est.omega, est.Hpx * hc)}
+
+    def num(v: object) -> float | None:
+        f = float(np.asarray(v))
+        return None if not np.isfinite(f) else f
+
+    d["crossover_rad_s"] = {k: num(c.omega_c) for k, c in model.items()}
+    d["phase_margin_deg"] = {k: num(c.phase_margin_deg) for k, c in model.items()}
+    d["estimate_crossover_rad_s"] = {k: num(c.omega_c) for k, c in data.items()}
+    d["estimate_phase_margin_deg"] = {k: num(c.phase_margin_deg) for k, c in data.items()}
+    d["source"] = {"result": str(args.result), "method": est.method}
+    tmp = out.with_name(out.name + ".part")
+    tmp.write_text(json.dumps(d, indent=1))
+    tmp.replace(out)
+    if args.plot:
+        from identification.frf import FrequencyResponseEstimate as FRE
+        from identification.plotting import bode_plot
+
+        wd = np.logspace(np.log10(est.omega.min() * 0.8), np.log10(est.omega.max() * 1.25), 300)
+        fitted = FRE(omega=wd, Hpe=p.Hpe(wd), Hpx=p.Hpx(wd), method="fit")
+        plot_path = Path(args.plot) if isinstance(args.plot, str) else out.with_suffix(".png")
+        bode_plot([est, fitted], labels=[est.method.upper(), "fitted model"], path=plot_path)
+    if not args.quiet:
+        print("mlid fit: " + ", ".join(f"{k}={v:.4g}" for k, v in d["parameters"].items()))
+        print(
+            f"  Hpe Hc crossover {d['crossover_rad_s']['Hpe']} rad/s, "
+            f"phase margin {d['phase_margin_deg']['Hpe']} deg"
+        )
+        print(f"  wrote {out}")
+    return 0
+
+
 # ----------------------------------------------------------------- reproduce
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from agents.report import write_report
@@ -196,6 +312,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output file: .npz, .csv (one run) or .mat")
     p.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("identify", help="identify Hpe and Hpx from recorded episodes")
+    p.add_argument("file", help="episodes: .npz, .csv or .mat (as mlid simulate writes them)")
+    p.add_argument("--method", choices=("fc", "arx"), required=True)
+    p.add_argument("--average", action="store_true", help="average the runs first (Sec. III.D)")
+    p.add_argument("--out", required=True, help="RESULT.json")
+    p.add_argument("--plot", help="Bode plot PNG (first run, or the average)")
+    p.add_argument("--arx-orders", help="fix the ARX structure: NA,NBE,NBX,NKE,NKX")
+    p.add_argument("--omega", help="ARX frequency grid LOW,HIGH,N [rad/s] instead of the inputs")
+    p.add_argument("--resample-to", type=_float, help="ARX: resample to this rate [Hz] first")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("fit", help="fit the pilot model to an identification result")
+    p.add_argument("result", help="RESULT.json from mlid identify")
+    p.add_argument("--out", required=True, help="FIT.json")
+    p.add_argument("--run", type=int, help="run index when RESULT.json holds several runs")
+    p.add_argument("--plot", nargs="?", const=True, help="Bode plot PNG (default FIT.png)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_fit)
 
     p = sub.add_parser("reproduce", help="the Monte Carlo study of the seed paper, Sec. V")
     p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")

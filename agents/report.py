@@ -181,9 +181,7 @@ def _figures(result: StudyResult, out: Path) -> dict[str, str]:
         ax[1, col].semilogx(wd, ph_arx, "C1-")
         ph_fc = np.degrees(np.angle(h_fc))
         ph_fc += 360 * np.round((np.interp(w, wd, ph_t) - ph_fc) / 360)
-        ax[1, col].errorbar(
-            w, ph_fc, yerr=d[f"fc_std_phase_{resp}"][0], fmt="o", ms=4, capsize=2
-        )
+        ax[1, col].errorbar(w, ph_fc, yerr=d[f"fc_std_phase_{resp}"][0], fmt="o", ms=4, capsize=2)
         ax[0, col].set_title(resp)
         ax[1, col].set_xlabel("omega [rad/s]")
     ax[0, 0].set_ylabel("|H|")
@@ -367,7 +365,10 @@ def write_report(
     writer.writeheader()
     writer.writerows(rows)
     _write_text(out / "table3.csv", buf.getvalue())
-    md = ["| parameter | true | FC MAE | ARX MAE | paper FC | paper ARX | ARX < FC | within 2x of paper |"]
+    md = [
+        "| parameter | true | FC MAE | ARX MAE | paper FC | paper ARX | ARX < FC "
+        "| within 2x of paper |"
+    ]
     md.append("|---|---|---|---|---|---|---|---|")
     notes = []
     for r in rows:
@@ -400,7 +401,8 @@ def write_report(
     summary = {
         "settings": result.settings.to_dict(),
         "arx_orders": {
-            k: v for k, v in zip(("na", "nb_e", "nb_x", "nk_e", "nk_x"), result.arx_orders, strict=True)
+            k: v
+            for k, v in zip(("na", "nb_e", "nb_x", "nk_e", "nk_x"), result.arx_orders, strict=True)
         },
         "arx_rate_hz": result.settings.arx_rate,
         "seeds": {"study": result.settings.seed, "chunk_i": "[seed, i]"},
@@ -424,10 +426,11 @@ def write_report(
         "table3_direction_holds": all(r["arx_mae"] < r["fc_mae"] for r in rows),
         "table3_notes": notes,
         "std_agreement": agreement,
-        "coherence_mean": {"fd": float(np.mean(coh["fd"][coh["fd"] > 0])), "ft": float(np.mean(coh["ft"][coh["ft"] > 0]))},
-        "fit_converged_fraction": {
-            m: float(np.mean(d[f"{m}_fit_converged"])) for m in _METHODS
+        "coherence_mean": {
+            "fd": float(np.mean(coh["fd"][coh["fd"] > 0])),
+            "ft": float(np.mean(coh["ft"][coh["ft"] > 0])),
         },
+        "fit_converged_fraction": {m: float(np.mean(d[f"{m}_fit_converged"])) for m in _METHODS},
         "anova": tests,
         "figures": files,
         "complete": True,

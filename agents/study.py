@@ -354,9 +354,7 @@ def run_study(
     tmp.replace(out / "study.json")
 
     chunk_dir = out / "chunks"
-    todo = [
-        i for i in range(settings.n_chunks) if not (chunk_dir / f"chunk_{i:05d}.npz").exists()
-    ]
+    todo = [i for i in range(settings.n_chunks) if not (chunk_dir / f"chunk_{i:05d}.npz").exists()]
     resumed = settings.n_chunks - len(todo)
     bar = None
     if progress:
