@@ -1,10 +1,31 @@
 """Identification toolkit for multiloop manual control (seed paper Secs. III-IV, Appendix).
 
 Works on recorded :class:`~identification.episode.Episode` objects, whoever flew them; imports
-neither :mod:`mlid_env` nor :mod:`agents`.
+neither :mod:`mlid_env` nor :mod:`agents`. One module per concept:
+
+* :mod:`~identification.episode` -- recorded runs and their files;
+* :mod:`~identification.multisine` -- forcing-function definitions;
+* :mod:`~identification.pilot_model` -- pilot-model parameters and analytic FRFs;
+* :mod:`~identification.frf` -- the FRF estimate result object;
+* :mod:`~identification.fourier` -- the Fourier-coefficient method (Sec. III);
+* :mod:`~identification.arx` -- MISO ARX and prediction-error models (Sec. IV);
+* :mod:`~identification.fit` -- pilot-model parameter estimation, CRLB (Appendix);
+* :mod:`~identification.metrics` -- RMSE, WMSE, SMV, coherence, VAF, crossover;
+* :mod:`~identification.plotting` -- Bode plots with confidence bands.
 """
 
+from identification.arx import arx_identify, pem_identify
 from identification.episode import SIGNALS, Episode, EpisodeFormatError
+from identification.fit import (
+    PilotModelFit,
+    PilotModelFitBatch,
+    fit_crossover_model,
+    fit_pilot_model,
+    fit_pilot_model_batch,
+)
+from identification.fourier import fc_identify
+from identification.frf import FrequencyResponseEstimate
+from identification.metrics import coherence, crossover, crossover_of, frf_statistics
 from identification.multisine import Multisine
 from identification.pilot_model import (
     FIT_PARAMETER_NAMES,
@@ -19,7 +40,20 @@ __all__ = [
     "SIGNALS",
     "Episode",
     "EpisodeFormatError",
+    "FrequencyResponseEstimate",
     "Multisine",
+    "PilotModelFit",
+    "PilotModelFitBatch",
     "PilotModelParameters",
+    "arx_identify",
+    "coherence",
+    "crossover",
+    "crossover_of",
+    "fc_identify",
+    "fit_crossover_model",
+    "fit_pilot_model",
+    "fit_pilot_model_batch",
+    "frf_statistics",
     "hc_frf",
+    "pem_identify",
 ]
