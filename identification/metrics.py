@@ -1,0 +1,536 @@
+r"""Validation measures of the seed paper's Appendix and Sec. V.B.5.
+
+* :func:`rmse`, :func:`wmse`, :func:`smv` and :func:`frf_statistics` -- the statistics of
+  Eq. (A1) on the input frequencies;
+* :func:`coherence` and :func:`forcing_coherences` -- the ordinary coherences of Eq. (A2),
+  from spectra averaged over runs;
+* :func:`vaf` -- the variance accounted for of Eq. (A3);
+* :func:`crossover` (sampled responses, vectorised over runs) and :func:`crossover_of`
+  (a callable) -- gain-crossover frequency and phase margin of an open loop
+  ``L = H Hc`` (Sec. V.B.5, Fig. 13);
+* :func:`open_loop` and :func:`to_frd` -- small conversions.
+
+The error in Eq. (A1)
+---------------------
+The paper writes ``e_i`` without defining it. Here it is the modulus of the **complex** error
+at input frequency ``omega_i``,
+
+.. math:: e_i = |\hat H(j\omega_i) - H(j\omega_i)|,
+
+which counts magnitude and phase errors alike (a magnitude-only error would call an estimate
+with a 90 deg phase error perfect). ``sigma_i`` is the standard deviation of the estimate's
+magnitude ``|H^(j omega_i)|`` (the ``std_mag_*`` of
+:class:`~identification.frf.FrequencyResponseEstimate`: Eqs. (5), (7) for the Fourier
+coefficient method, Eq. (16) for ARX). Both are used consistently by all three statistics.
+
+Crossover and phase margin
+--------------------------
+The gain-crossover frequency ``omega_c`` [rad/s] is where ``|L(j omega)|`` falls through 1;
+the phase margin is ``180 deg + angle L(j omega_c)``, wrapped into (-180, 180] deg. Where
+several downward crossings exist, ``which="first"`` (default) takes the lowest-frequency one.
+Where there is **no** crossing in the range, the functions return ``nan`` and issue a
+:class:`NoCrossoverWarning` (rather than raise), so that one bad run of a batch of 10,000 does
+not stop the batch.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
+
+from identification.pilot_model import KC_DEFAULT, hc_frf
+
+if TYPE_CHECKING:
+    from identification.episode import Episode
+
+__all__ = [
+    "Crossover",
+    "FrfStatistics",
+    "NoCrossoverWarning",
+    "coherence",
+    "crossover",
+    "crossover_of",
+    "forcing_coherences",
+    "frf_statistics",
+    "open_loop",
+    "rmse",
+    "smv",
+    "to_frd",
+    "vaf",
+    "wmse",
+]
+
+
+class NoCrossoverWarning(RuntimeWarning):
+    """``|L|`` does not fall through 1 inside the frequency range; the result is ``nan``."""
+
+
+# ----------------------------------------------------------------------------- input checks
+def _finite_complex(name: str, value: ArrayLike) -> NDArray[np.complex128]:
+    try:
+        arr = np.asarray(value, dtype=complex)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be numeric; got {type(value).__name__}") from exc
+    if arr.ndim == 0:
+        raise ValueError(f"{name} must have at least one frequency; got a scalar")
+    if not np.all(np.isfinite(arr)):
+        bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
+        raise ValueError(f"{name} contains {bad} NaN or infinite values")
+    return arr
+
+
+def _positive_std(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        raise ValueError(f"{name} must have at least one frequency; got a scalar")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be positive and finite at every frequency; got {arr}")
+    return arr
+
+
+def _omega(value: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
+    omega = np.asarray(value, dtype=float)
+    if omega.ndim != 1:
+        raise ValueError(f"omega must be one-dimensional [rad/s]; got shape {omega.shape}")
+    if not np.all(np.isfinite(omega)) or np.any(omega <= 0):
+        raise ValueError(f"omega must be positive and finite [rad/s]; got {omega}")
+    if n is not None and omega.size != n:
+        raise ValueError(f"omega has {omega.size} frequencies; the response has {n}")
+    return omega
+
+
+def _broadcast(names: tuple[str, ...], *arrays: NDArray) -> tuple[NDArray, ...]:
+    try:
+        return tuple(np.broadcast_arrays(*arrays))
+    except ValueError as exc:
+        shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays, strict=True))
+        raise ValueError(f"shapes do not match (last axis = frequency): {shapes}") from exc
+
+
+# ------------------------------------------------------------------------------ Eq. (A1)
+def rmse(H_est: ArrayLike, H_true: ArrayLike) -> NDArray[np.float64] | float:
+    r"""Root mean squared error of a frequency response on its frequencies, Eq. (A1).
+
+    .. math:: \mathrm{RMSE} = \sqrt{\frac{1}{N}\sum_{i=1}^N e_i^2}, \qquad
+              e_i = |\hat H(j\omega_i) - H(j\omega_i)|
+
+    Parameters
+    ----------
+    H_est : array_like of complex, shape (..., N)
+        Estimated response at the input frequencies (leading axes: runs).
+    H_true : array_like of complex, broadcastable to ``H_est``
+        True (analytic) response at the same frequencies.
+
+    Returns
+    -------
+    float or ndarray, shape (...)
+        RMSE in the unit of ``H``.
+    """
+    est, true = _broadcast(
+        ("H_est", "H_true"), _finite_complex("H_est", H_est), _finite_complex("H_true", H_true)
+    )
+    out = np.sqrt(np.mean(np.abs(est - true) ** 2, axis=-1))
+    return float(out) if out.ndim == 0 else out
+
+
+def wmse(H_est: ArrayLike, H_true: ArrayLike, std_mag: ArrayLike) -> NDArray[np.float64] | float:
+    r"""Weighted mean squared error, Eq. (A1): :math:`\frac{1}{N}\sum_i e_i^2/\sigma_i^2` [-].
+
+    Parameters
+    ----------
+    H_est, H_true : array_like of complex, shape (..., N)
+        Estimated and true responses (see :func:`rmse`).
+    std_mag : array_like, broadcastable to ``H_est``
+        Standard deviation ``sigma_i`` of the estimate's magnitude ``|H^|`` (unit of ``H``),
+        positive.
+    """
+    est, true, std = _broadcast(
+        ("H_est", "H_true", "std_mag"),
+        _finite_complex("H_est", H_est),
+        _finite_complex("H_true", H_true),
+        _positive_std("std_mag", std_mag),
+    )
+    out = np.mean(np.abs(est - true) ** 2 / std**2, axis=-1)
+    return float(out) if out.ndim == 0 else out
+
+
+def smv(std_mag: ArrayLike) -> NDArray[np.float64] | float:
+    r"""Summed mean variance, Eq. (A1): :math:`\frac{1}{N}\sum_i \sigma_i^2` [unit of H squared].
+
+    Parameters
+    ----------
+    std_mag : array_like, shape (..., N)
+        Standard deviation of ``|H^|`` at the input frequencies, positive.
+    """
+    std = _positive_std("std_mag", std_mag)
+    out = np.mean(std**2, axis=-1)
+    return float(out) if out.ndim == 0 else out
+
+
+@dataclass(frozen=True, eq=False)
+class FrfStatistics:
+    """The three statistics of Eq. (A1) for one response (arrays over runs where given).
+
+    Attributes
+    ----------
+    rmse : float or ndarray
+        Root mean squared complex error [unit of H].
+    wmse : float or ndarray or None
+        Weighted mean squared error [-]; ``None`` without a standard deviation.
+    smv : float or ndarray or None
+        Summed mean variance [unit of H squared]; ``None`` without a standard deviation.
+    """
+
+    rmse: NDArray[np.float64] | float
+    wmse: NDArray[np.float64] | float | None
+    smv: NDArray[np.float64] | float | None
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """Plain floats or lists."""
+        return {
+            k: (None if v is None else np.asarray(v).tolist())
+            for k, v in (("rmse", self.rmse), ("wmse", self.wmse), ("smv", self.smv))
+        }
+
+
+def frf_statistics(
+    H_est: ArrayLike, H_true: ArrayLike, std_mag: ArrayLike | None = None
+) -> FrfStatistics:
+    """RMSE, WMSE and SMV of Eq. (A1) at once (see :func:`rmse` for ``e_i``)."""
+    if std_mag is None:
+        return FrfStatistics(rmse=rmse(H_est, H_true), wmse=None, smv=None)
+    return FrfStatistics(
+        rmse=rmse(H_est, H_true), wmse=wmse(H_est, H_true, std_mag), smv=smv(std_mag)
+    )
+
+
+# ------------------------------------------------------------------------------ Eq. (A2)
+def _runs_signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must have shape (runs, samples); got {arr.shape}")
+    if arr.shape[0] < 2:
+        raise ValueError(
+            f"coherence over runs needs at least 2 runs (one run gives 1 identically); "
+            f"{name} has {arr.shape[0]}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return arr
+
+
+def _dft_at(x: NDArray[np.float64], omega: NDArray[np.float64], dt: float) -> NDArray:
+    """``X(omega) = sum_n x_n exp(-j omega n dt)`` for every run, shape (runs, len(omega))."""
+    n = np.arange(x.shape[-1])
+    return x @ np.exp(-1j * np.outer(n * dt, omega))
+
+
+def coherence(f: ArrayLike, u: ArrayLike, omega: ArrayLike, dt: float) -> NDArray[np.float64]:
+    r"""Ordinary coherence between a forcing function and the control signal, Eq. (A2).
+
+    .. math:: \gamma^2_{fu}(\omega) = \frac{|S_{fu}(\omega)|^2}{S_{ff}(\omega) S_{uu}(\omega)}
+
+    The spectra are averaged over runs, as in the paper: ``S_fu = mean_r F_r^* U_r``,
+    ``S_ff = mean_r |F_r|^2``, ``S_uu = mean_r |U_r|^2``, with ``X_r(omega)`` the DFT of run
+    ``r`` evaluated at ``omega`` (no leakage when ``omega`` is a multiple of
+    ``2 pi / (samples dt)``, as the multisine frequencies of Table 2 are for a window of an
+    integer number of periods). With ``f`` identical in every run (no random phase) and
+    ``u = H f + noise``, the expectation is ``P_s / (P_s + P_n)`` plus an ``O(1/runs)`` bias
+    ``(P_n / runs) / (P_s + P_n)``.
+
+    Parameters
+    ----------
+    f : array_like, shape (runs, samples)
+        Forcing function (``fd`` [control unit] or ``ft`` [rad]) of each run.
+    u : array_like, shape (runs, samples)
+        Control signal [control unit].
+    omega : array_like, shape (m,)
+        Frequencies [rad/s], positive and below the Nyquist frequency ``pi / dt``.
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``gamma^2`` in [0, 1].
+    """
+    f_arr, u_arr = _runs_signal("f", f), _runs_signal("u", u)
+    if f_arr.shape != u_arr.shape:
+        raise ValueError(f"f and u must have the same shape; got {f_arr.shape} and {u_arr.shape}")
+    if isinstance(dt, bool) or not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be a positive number of seconds; got {dt!r}")
+    om = _omega(omega)
+    if np.any(om >= np.pi / dt):
+        raise ValueError(f"omega must lie below the Nyquist frequency {np.pi / dt:.4g} rad/s")
+    F, U = _dft_at(f_arr, om, dt), _dft_at(u_arr, om, dt)
+    s_fu = np.mean(np.conj(F) * U, axis=0)
+    s_ff = np.mean(np.abs(F) ** 2, axis=0)
+    s_uu = np.mean(np.abs(U) ** 2, axis=0)
+    if np.any(s_ff == 0) or np.any(s_uu == 0):
+        raise ValueError("f or u has no power at some of the requested frequencies")
+    return np.abs(s_fu) ** 2 / (s_ff * s_uu)
+
+
+def forcing_coherences(episode: Episode) -> dict[str, tuple[NDArray, NDArray]]:
+    """Coherences ``gamma^2_{fd u}`` and ``gamma^2_{ft u}`` of Eq. (A2) of a multi-run episode.
+
+    Parameters
+    ----------
+    episode : Episode
+        At least two runs, with known ``disturbance`` and ``target`` multisines.
+
+    Returns
+    -------
+    dict
+        ``{"fd": (omega_fd, gamma2_fd), "ft": (omega_ft, gamma2_ft)}`` with ``omega`` [rad/s]
+        the forcing function's own frequencies.
+    """
+    if episode.disturbance is None or episode.target is None:
+        raise ValueError("the episode must carry its disturbance and target multisines")
+    out = {}
+    for key, ms, sig in (
+        ("fd", episode.disturbance, episode.fd),
+        ("ft", episode.target, episode.ft),
+    ):
+        out[key] = (ms.omega, coherence(sig, episode.u, ms.omega, episode.dt))
+    return out
+
+
+# ------------------------------------------------------------------------------ Eq. (A3)
+def vaf(u: ArrayLike, u_sim: ArrayLike) -> NDArray[np.float64] | float:
+    r"""Variance accounted for, Eq. (A3), in percent.
+
+    .. math:: \mathrm{VAF} = \left(1 - \frac{\sum_n |u_n - u_{sim,n}|^2}{\sum_n u_n^2}\right)
+              \times 100\,\%
+
+    Parameters
+    ----------
+    u : array_like, shape (..., samples)
+        Measured signal (leading axes: runs).
+    u_sim : array_like, broadcastable to ``u``
+        Simulated (model) signal.
+
+    Returns
+    -------
+    float or ndarray
+        VAF [%]; 100 for a perfect model, may be negative for a poor one.
+    """
+    u_arr = np.asarray(u, dtype=float)
+    s_arr = np.asarray(u_sim, dtype=float)
+    if u_arr.ndim == 0:
+        raise ValueError("u must have at least one sample")
+    if not (np.all(np.isfinite(u_arr)) and np.all(np.isfinite(s_arr))):
+        raise ValueError("u and u_sim must be finite")
+    u_arr, s_arr = _broadcast(("u", "u_sim"), u_arr, s_arr)
+    power = np.sum(u_arr**2, axis=-1)
+    if np.any(power == 0):
+        raise ValueError("u is identically zero; the VAF is undefined")
+    out = 100.0 * (1.0 - np.sum((u_arr - s_arr) ** 2, axis=-1) / power)
+    return float(out) if out.ndim == 0 else out
+
+
+# ------------------------------------------------------------------ crossover, phase margin
+@dataclass(frozen=True, eq=False)
+class Crossover:
+    """Gain-crossover frequency and phase margin of an open loop ``L = H Hc``.
+
+    Attributes
+    ----------
+    omega_c : float or ndarray
+        Crossover frequency [rad/s] (``nan`` where there is none in the range).
+    phase_margin_deg : float or ndarray
+        Phase margin ``180 + angle L(j omega_c)`` [deg], wrapped into (-180, 180].
+    """
+
+    omega_c: NDArray[np.float64] | float
+    phase_margin_deg: NDArray[np.float64] | float
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """``{"crossover_rad_s": ..., "phase_margin_deg": ...}`` (``None`` for ``nan``)."""
+
+        def clean(v: Any) -> Any:
+            a = np.asarray(v, dtype=float)
+            return None if a.ndim == 0 and np.isnan(a) else np.where(np.isnan(a), None, a).tolist()
+
+        return {
+            "crossover_rad_s": clean(self.omega_c),
+            "phase_margin_deg": clean(self.phase_margin_deg),
+        }
+
+
+def _wrap_deg(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Wrap angles [deg] into (-180, 180]."""
+    return 180.0 - np.mod(180.0 - x, 360.0)
+
+
+def open_loop(H: ArrayLike, omega: ArrayLike, Kc: float = KC_DEFAULT) -> NDArray[np.complex128]:
+    """Open loop ``L = H Hc`` with ``Hc = Kc / (j omega)^2`` at ``omega`` [rad/s]."""
+    h = _finite_complex("H", H)
+    om = _omega(omega, h.shape[-1])
+    return h * hc_frf(om, Kc)
+
+
+def crossover(
+    omega: ArrayLike, L: ArrayLike, *, which: Literal["first", "last"] = "first"
+) -> Crossover:
+    r"""Crossover frequency and phase margin from a sampled open loop, vectorised over runs.
+
+    Between the two samples ``omega_i < omega_{i+1}`` that bracket ``|L| = 1`` (``|L_i| >= 1 >
+    |L_{i+1}|``) the crossover is interpolated linearly in log frequency of the log magnitude,
+
+    .. math:: t = \frac{\ln|L_i|}{\ln|L_i| - \ln|L_{i+1}|}, \qquad
+              \ln\omega_c = (1 - t)\ln\omega_i + t\ln\omega_{i+1},
+
+    and the phase, unwrapped along frequency, with the same ``t`` (also linear in
+    ``ln omega``). This is the interpolation between Fourier-coefficient points that the
+    paper blames for the large phase-margin errors of the FC method (Sec. V.B.5); on a dense
+    grid of a continuous response its error is second order in the grid step (use
+    :func:`crossover_of` for a callable).
+
+    Parameters
+    ----------
+    omega : array_like, shape (N,)
+        Frequencies [rad/s], positive, strictly increasing (sort FC points of both forcing
+        functions first).
+    L : array_like of complex, shape (..., N)
+        Open-loop response (leading axes: runs).
+    which : {"first", "last"}
+        Lowest- or highest-frequency downward crossing where there are several.
+
+    Returns
+    -------
+    Crossover
+        Scalars for ``L`` of shape (N,), arrays of shape ``L.shape[:-1]`` otherwise; ``nan``
+        (with a :class:`NoCrossoverWarning`) where ``|L|`` does not fall through 1.
+    """
+    Lc = _finite_complex("L", L)
+    om = _omega(omega, Lc.shape[-1])
+    if om.size < 2 or np.any(np.diff(om) <= 0):
+        raise ValueError("omega must hold at least 2 strictly increasing frequencies [rad/s]")
+    if which not in ("first", "last"):
+        raise ValueError(f"which must be 'first' or 'last'; got {which!r}")
+    if np.any(Lc == 0):
+        raise ValueError("L is zero at some frequency; the log magnitude is undefined")
+    m = np.log(np.abs(Lc))
+    phase = np.unwrap(np.angle(Lc), axis=-1)
+    down = (m[..., :-1] >= 0) & (m[..., 1:] < 0)
+    has = np.any(down, axis=-1)
+    if which == "first":
+        i = np.argmax(down, axis=-1)
+    else:
+        i = down.shape[-1] - 1 - np.argmax(down[..., ::-1], axis=-1)
+    take = np.expand_dims(i, -1)
+    m0 = np.take_along_axis(m, take, -1)[..., 0]
+    m1 = np.take_along_axis(m, take + 1, -1)[..., 0]
+    p0 = np.take_along_axis(phase, take, -1)[..., 0]
+    p1 = np.take_along_axis(phase, take + 1, -1)[..., 0]
+    lw = np.log(om)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = m0 / (m0 - m1)
+    omega_c = np.exp(lw[i] + t * (lw[i + 1] - lw[i]))
+    pm = _wrap_deg(180.0 + np.degrees(p0 + t * (p1 - p0)))
+    omega_c = np.where(has, omega_c, np.nan)
+    pm = np.where(has, pm, np.nan)
+    n_missing = int(np.size(has) - np.count_nonzero(has))
+    if n_missing:
+        warnings.warn(
+            f"|L| does not fall through 1 between {om[0]:.4g} and {om[-1]:.4g} rad/s in "
+            f"{n_missing} of {np.size(has)} responses; crossover and phase margin set to nan",
+            NoCrossoverWarning,
+            stacklevel=2,
+        )
+    if omega_c.ndim == 0:
+        return Crossover(omega_c=float(omega_c), phase_margin_deg=float(pm))
+    return Crossover(omega_c=omega_c, phase_margin_deg=pm)
+
+
+def crossover_of(
+    L: Callable[[NDArray[np.float64]], ArrayLike],
+    omega_range: tuple[float, float] = (0.01, 100.0),
+    *,
+    n_grid: int = 2000,
+    which: Literal["first", "last"] = "first",
+    xtol: float = 1e-12,
+) -> Crossover:
+    """Crossover frequency and phase margin of a continuous open loop given as a callable.
+
+    ``L`` is evaluated on a log-spaced grid of ``n_grid`` points over ``omega_range``; the
+    bracketing interval of the chosen downward crossing of ``|L| = 1`` is then refined with
+    Brent's method on ``ln|L|`` as a function of ``ln omega``, and the phase is evaluated at
+    the root.
+
+    Parameters
+    ----------
+    L : callable
+        ``L(omega) -> complex array of shape (n,)`` for ``omega`` [rad/s] of shape (n,), e.g.
+        ``lambda w: params.Hpe(w) * hc_frf(w)``.
+    omega_range : (float, float)
+        Search range [rad/s].
+    n_grid : int
+        Grid points (must resolve separate crossings).
+    which : {"first", "last"}
+        See :func:`crossover`.
+    xtol : float
+        Tolerance on ``ln omega_c``.
+
+    Returns
+    -------
+    Crossover
+        Scalars; ``nan`` with a :class:`NoCrossoverWarning` where there is no crossing.
+    """
+    lo, hi = (float(v) for v in omega_range)
+    if not (0 < lo < hi and np.isfinite(hi)):
+        raise ValueError(f"omega_range must be 0 < low < high [rad/s]; got {omega_range}")
+    if n_grid < 2:
+        raise ValueError(f"n_grid must be at least 2; got {n_grid}")
+    grid = np.geomspace(lo, hi, n_grid)
+    values = _finite_complex("L(omega)", L(grid))
+    if values.shape != grid.shape:
+        raise ValueError(f"L(omega) must return shape {grid.shape}; got {values.shape}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoCrossoverWarning)
+        coarse = crossover(grid, values, which=which)
+    if np.isnan(coarse.omega_c):
+        warnings.warn(
+            f"|L| does not fall through 1 between {lo:.4g} and {hi:.4g} rad/s; "
+            "crossover and phase margin set to nan",
+            NoCrossoverWarning,
+            stacklevel=2,
+        )
+        return coarse
+    i = int(np.searchsorted(grid, coarse.omega_c)) - 1
+    i = min(max(i, 0), n_grid - 2)
+
+    def log_mag(s: float) -> float:
+        return float(np.log(np.abs(np.asarray(L(np.array([np.exp(s)])))[0])))
+
+    a, b = np.log(grid[i]), np.log(grid[i + 1])
+    if log_mag(a) == 0.0:
+        s_c = a
+    else:
+        s_c = brentq(log_mag, a, b, xtol=xtol)
+    w_c = float(np.exp(s_c))
+    phase_c = float(np.angle(np.asarray(L(np.array([w_c])))[0]))  # the wrap makes any branch do
+    return Crossover(omega_c=w_c, phase_margin_deg=float(_wrap_deg(180.0 + np.degrees(phase_c))))
+
+
+# ------------------------------------------------------------------------- python-control
+def to_frd(omega: ArrayLike, H: ArrayLike, name: str | None = None, *, smooth: bool = False) -> Any:
+    """A single response as ``control.FrequencyResponseData`` (``H`` of shape (N,)).
+
+    With ``smooth=True`` python-control builds a spline, which its ``stability_margins``
+    needs for FRD systems.
+    """
+    import control
+
+    h = _finite_complex("H", H)
+    if h.ndim != 1:
+        raise ValueError(f"to_frd takes one response of shape (N,); got {h.shape} (pick a run)")
+    om = _omega(omega, h.size)
+    return control.FrequencyResponseData(h, om, smooth=smooth, name=name)

@@ -1,0 +1,262 @@
+"""Validation measures of the Appendix (Eqs. A1-A3) and crossover / phase margin (Sec. V.B.5)."""
+
+from __future__ import annotations
+
+import warnings
+
+import control
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.optimize import brentq
+
+from identification.episode import Episode
+from identification.metrics import (
+    NoCrossoverWarning,
+    coherence,
+    crossover,
+    crossover_of,
+    forcing_coherences,
+    frf_statistics,
+    open_loop,
+    rmse,
+    smv,
+    to_frd,
+    vaf,
+    wmse,
+)
+from identification.multisine import Multisine
+from identification.pilot_model import PilotModelParameters, hc_frf
+
+
+# ------------------------------------------------------------------------------ Eq. (A1)
+def test_statistics_on_hand_computed_values():
+    H_est = np.array([1 + 1j, 2.0, 3j])
+    H_true = np.array([1.0, 2 + 1j, 0.0])
+    std = np.array([1.0, 0.5, 3.0])
+    # e = |H_est - H_true| = (1, 1, 3): e^2 = (1, 1, 9); e^2 / std^2 = (1, 4, 1)
+    assert_allclose(rmse(H_est, H_true), np.sqrt(11 / 3), rtol=1e-15)
+    assert_allclose(wmse(H_est, H_true, std), 2.0, rtol=1e-15)
+    assert_allclose(smv(std), (1 + 0.25 + 9) / 3, rtol=1e-15)
+    stats = frf_statistics(np.stack([H_est, H_true]), H_true, std)  # two runs
+    assert_allclose(stats.rmse, [np.sqrt(11 / 3), 0.0], rtol=1e-15)
+    assert_allclose(stats.wmse, [2.0, 0.0], rtol=1e-15)
+    assert frf_statistics(H_est, H_true).wmse is None
+
+
+def test_statistics_reject_bad_input():
+    with pytest.raises(ValueError, match="shapes do not match"):
+        rmse(np.ones(3), np.ones(4))
+    with pytest.raises(ValueError, match="1 NaN"):
+        rmse(np.array([1.0, np.nan]), np.ones(2))
+    with pytest.raises(ValueError, match="positive and finite"):
+        wmse(np.ones(2), np.ones(2), np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match="positive and finite"):
+        smv(np.array([-1.0]))
+
+
+# ------------------------------------------------------------------------------ Eq. (A3)
+def test_vaf_hand_computed():
+    # 1 - sum (u - u_sim)^2 / sum u^2 = 1 - 1 / 14
+    assert_allclose(vaf([1.0, 2.0, 3.0], [1.0, 2.0, 2.0]), 100 * (1 - 1 / 14), rtol=1e-15)
+    assert_allclose(vaf(np.ones((2, 4)), np.zeros(4)), [0.0, 0.0], atol=1e-15)
+    with pytest.raises(ValueError, match="identically zero"):
+        vaf(np.zeros(3), np.ones(3))
+    with pytest.raises(ValueError, match="shapes do not match"):
+        vaf(np.ones(3), np.ones(4))
+
+
+# ------------------------------------------------------------------------------ Eq. (A2)
+NS, DT = 1024, 0.01
+K = np.array([5, 9, 17, 30, 51, 80])
+OMEGA = K * 2 * np.pi / (NS * DT)
+
+
+def _multisines(runs: int, amplitude: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Runs of a multisine on the DFT grid with a random phase per run and component."""
+    t = np.arange(NS) * DT
+    phase = rng.uniform(0, 2 * np.pi, (runs, K.size))
+    return np.sum(amplitude[:, None] * np.sin(OMEGA[:, None] * t + phase[..., None]), axis=1)
+
+
+def test_coherence_is_one_without_noise():
+    """u = 2 f delayed by 7 samples (circularly: exact at the bins): linear, so gamma^2 = 1."""
+    f = _multisines(5, np.ones(K.size), np.random.default_rng(0))
+    u = 2.0 * np.roll(f, 7, axis=1)
+    assert_allclose(coherence(f, u, OMEGA, DT), 1.0, rtol=1e-12)  # rounding only
+
+
+def test_coherence_with_noise_of_known_power():
+    """u = g f + white noise: gamma^2 = (S + N / R) / (S + N) with S = (g A Ns / 2)^2 and
+    N = Ns var(n) the expected |DFT|^2 of signal and noise, R the number of runs."""
+    rng = np.random.default_rng(1)
+    runs, g, sigma = 400, 0.5, 0.1
+    snr = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0])
+    amplitude = np.sqrt(snr * 4 * sigma**2 / (g**2 * NS))
+    f = _multisines(runs, amplitude, rng)
+    u = g * f + sigma * rng.standard_normal(f.shape)
+    expected = (snr + 1 / runs) / (snr + 1)
+    gamma2 = coherence(f, u, OMEGA, DT)
+    # the spectra are means of 400 runs: relative std of S_uu below 5 %, hence of gamma^2 too
+    # (observed: within 0.03): 0.08 absolute is about 3 sigma at the worst frequency
+    assert_allclose(gamma2, expected, atol=0.08)
+    assert abs(np.mean(gamma2 - expected)) < 0.03
+
+
+def test_forcing_coherences_of_an_episode():
+    t = np.arange(NS) * DT
+    target = Multisine(k=[6, 19, 47], amplitude=[0.05, 0.03, 0.01], period=NS * DT)
+    disturbance = Multisine(k=[5, 17, 46], amplitude=[0.01, 0.02, 0.03], period=NS * DT)
+    runs = 3
+    ft = np.tile(target(t), (runs, 1))
+    fd = np.tile(disturbance(t), (runs, 1))
+    u = 0.3 * ft - 2.0 * fd  # noise-free, linear in both inputs
+    x = np.zeros_like(u)
+    ep = Episode(
+        t=t, ft=ft, fd=fd, e=ft - x, u=u, x=x, dt=DT, target=target, disturbance=disturbance
+    )
+    out = forcing_coherences(ep)
+    assert_allclose(out["fd"][0], disturbance.omega)
+    # each input's frequencies carry only its own (deterministic) part: gamma^2 = 1
+    assert_allclose(out["fd"][1], 1.0, rtol=1e-9)
+    assert_allclose(out["ft"][1], 1.0, rtol=1e-9)
+
+
+def test_coherence_rejects_bad_input():
+    f = np.ones((3, 16))
+    with pytest.raises(ValueError, match="at least 2 runs"):
+        coherence(np.ones((1, 16)), np.ones((1, 16)), [1.0], 0.1)
+    with pytest.raises(ValueError, match="shape"):
+        coherence(np.ones(16), np.ones(16), [1.0], 0.1)
+    with pytest.raises(ValueError, match="same shape"):
+        coherence(f, np.ones((3, 17)), [1.0], 0.1)
+    with pytest.raises(ValueError, match="Nyquist"):
+        coherence(f, f, [40.0], 0.1)
+    with pytest.raises(ValueError, match="dt must be"):
+        coherence(f, f, [1.0], 0.0)
+    with pytest.raises(ValueError, match="NaN"):
+        coherence(np.full((3, 16), np.nan), f, [1.0], 0.1)
+
+
+# ------------------------------------------------------------------ crossover, phase margin
+@pytest.fixture(scope="module")
+def exact_crossovers() -> dict[str, tuple[float, float]]:
+    """Crossovers of Table 1's open loops by a root finder: (omega_c [rad/s], PM [deg])."""
+    p = PilotModelParameters()
+    out = {}
+    for name, H in (("Hpe", p.Hpe), ("Hpx", p.Hpx)):
+
+        def L(w, H=H):
+            return H(w) * hc_frf(w)
+
+        wc = brentq(lambda w, L=L: abs(L(w)) - 1.0, 0.3, 5.0, xtol=1e-14)
+        out[name] = (wc, 180.0 + np.degrees(np.angle(L(wc))))
+    return out
+
+
+def test_table1_crossovers(exact_crossovers, true_params):
+    wc_pe, pm_pe = exact_crossovers["Hpe"]
+    wc_px, _ = exact_crossovers["Hpx"]
+    # the figures the brief quotes (2.07 rad/s, 36.6 deg; 1.06 rad/s) to their last digit
+    assert_allclose([wc_pe, wc_px], [2.07, 1.06], atol=0.005)
+    assert_allclose(pm_pe, 36.6, atol=0.05)
+    for name, H in (("Hpe", true_params.Hpe), ("Hpx", true_params.Hpx)):
+        wc, pm = exact_crossovers[name]
+        c = crossover_of(lambda w, H=H: H(w) * hc_frf(w))
+        # Brent on ln|L| to xtol 1e-12 in ln(omega): both the frequency and the phase exact
+        assert_allclose([c.omega_c, c.phase_margin_deg], [wc, pm], rtol=1e-10)
+        dense = np.geomspace(0.01, 100.0, 4000)
+        cd = crossover(dense, H(dense) * hc_frf(dense))
+        # linear interpolation on a 0.23 %-step log grid: second-order error ~1e-7
+        assert_allclose(cd.omega_c, wc, rtol=1e-6)
+        assert_allclose(cd.phase_margin_deg, pm, atol=1e-3)
+        # python-control's FRD margins (spline interpolation) agree
+        _, pm_ctl, _, _, wgc_ctl, _ = control.stability_margins(
+            to_frd(dense, H(dense) * hc_frf(dense), smooth=True)
+        )
+        assert_allclose([wgc_ctl, pm_ctl], [wc, pm], rtol=1e-6)
+
+
+def test_crossover_from_fc_points(exact_crossovers, true_params, input_omega):
+    """From the 24 input frequencies only, Hpe Hc is bracketed by 1.457 and 2.148 rad/s; the
+    interpolation misses the crossover by +0.0020 rad/s (0.09 %) and the phase margin by
+    -0.35 deg; Hpx Hc (bracket 0.997-1.304 rad/s) by 7e-5 rad/s and -0.05 deg."""
+    omega = np.sort(np.concatenate([input_omega["fd"], input_omega["ft"]]))
+    for name, H, tol_w, tol_pm in (
+        ("Hpe", true_params.Hpe, 0.003, 0.5),
+        ("Hpx", true_params.Hpx, 2e-4, 0.1),
+    ):
+        wc, pm = exact_crossovers[name]
+        c = crossover(omega, open_loop(H(omega), omega))
+        err_w, err_pm = c.omega_c - wc, c.phase_margin_deg - pm
+        print(f"{name}: FC-point error {err_w:+.2e} rad/s, {err_pm:+.3f} deg")
+        assert abs(c.omega_c - wc) < tol_w
+        assert abs(c.phase_margin_deg - pm) < tol_pm
+
+
+def test_crossover_is_vectorised_and_warns_without_crossing():
+    omega = np.geomspace(0.1, 10.0, 50)
+    K = np.array([1.0, 3.0, 50.0])[:, None]
+    L = K * np.exp(-1j * omega * 0.2) / (1j * omega)  # crossover at K, PM = 90 - K tau
+    with pytest.warns(NoCrossoverWarning, match="1 of 3"):
+        c = crossover(omega, L)
+    assert_allclose(c.omega_c[:2], [1.0, 3.0], rtol=1e-3)  # |L| ~ 1/omega: log-log exact
+    assert_allclose(c.phase_margin_deg[:2], 90 - np.degrees([0.2, 0.6]), atol=0.05)
+    assert np.isnan(c.omega_c[2]) and np.isnan(c.phase_margin_deg[2])
+    assert c.to_json_dict()["crossover_rad_s"][2] is None
+    with pytest.warns(NoCrossoverWarning):
+        assert np.isnan(crossover_of(lambda w: 0.01 / (1j * w), (1.0, 10.0)).omega_c)
+
+
+def test_crossover_first_and_last():
+    """|L| = 3 / omega with a light resonance at 8 rad/s: |L| falls through 1 at 4 rad/s,
+    rises above it again at 5.2 rad/s and falls through it a second time above 8 rad/s."""
+    omega = np.geomspace(0.1, 30.0, 3000)
+
+    def L(w):
+        return 3.0 / (1j * w) * 64 / (64 + 2 * 0.02 * 8 * 1j * w - w**2)
+
+    w_first = brentq(lambda w: abs(L(w)) - 1, 1.0, 4.6)  # 4 rad/s: omega^3 - 64 omega + 192 = 0
+    w_last = brentq(lambda w: abs(L(w)) - 1, 8.0, 30.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        first = crossover(omega, L(omega))
+        last = crossover(omega, L(omega), which="last")
+    # grid step 0.19 % in omega; near the sharp resonance the log-log curvature is larger
+    assert_allclose(first.omega_c, w_first, rtol=1e-5)
+    assert_allclose(last.omega_c, w_last, rtol=1e-4)
+    assert_allclose(crossover_of(L, (0.1, 30.0), which="last").omega_c, w_last, rtol=1e-10)
+    with pytest.raises(ValueError, match="which"):
+        crossover(omega, L(omega), which="middle")  # type: ignore[arg-type]
+
+
+def test_phase_margin_is_wrapped():
+    """An extra 360 deg of phase changes nothing."""
+    omega = np.geomspace(0.1, 10.0, 100)
+    L = 2 * np.exp(-1j * omega * 0.3) / (1j * omega)
+    a = crossover(omega, L)
+    b = crossover(omega, L * np.exp(2j * np.pi))
+    assert_allclose(a.phase_margin_deg, b.phase_margin_deg, atol=1e-9)
+    assert -180 < a.phase_margin_deg <= 180
+
+
+def test_crossover_rejects_bad_input():
+    omega = np.geomspace(0.1, 10.0, 10)
+    with pytest.raises(ValueError, match="omega has 10 frequencies; the response has 9"):
+        crossover(omega, np.ones(9))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        crossover(omega[::-1], np.ones(10))
+    with pytest.raises(ValueError, match="NaN"):
+        crossover(omega, np.full(10, np.nan))
+    with pytest.raises(ValueError, match="omega_range"):
+        crossover_of(lambda w: 1 / w, (10.0, 1.0))
+
+
+def test_to_frd():
+    omega = np.geomspace(0.1, 10.0, 10)
+    H = 1 / (1j * omega + 1)
+    frd = to_frd(omega, H, name="H")
+    assert isinstance(frd, control.FrequencyResponseData)
+    assert_allclose(frd.frequency_response(omega).complex, H, rtol=1e-12)
+    with pytest.raises(ValueError, match="one response"):
+        to_frd(omega, np.stack([H, H]))
