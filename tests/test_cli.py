@@ -47,3 +47,61 @@ def test_simulate_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match) ->
         main(["simulate", *argv])
     assert exc.value.code == 2
     assert pytest.importorskip("re").search(match, capsys.readouterr().err)
+
+
+def test_identify_and_fit_pipeline(tmp_path: Path, capsys) -> None:
+    import json
+
+    sim = tmp_path / "sim.npz"
+    main(["simulate", "--runs", "4", "--seed", "1", "--out", str(sim), "--quiet"])
+    fc = tmp_path / "fc.json"
+    assert main(["identify", str(sim), "--method", "fc", "--out", str(fc), "--quiet"]) == 0
+    d = json.loads(fc.read_text())
+    assert d["method"] == "fc" and len(d["omega"]) == 24
+    assert np.all(np.diff(d["omega"]) > 0)
+    assert np.shape(d["Hpe"]["re"]) == (4, 24)  # no --average: a leading runs axis
+    assert set(d["std_mag"]) == {"Hpe", "Hpx"} and set(d["std_phase_deg"]) == {"Hpe", "Hpx"}
+    arx = tmp_path / "arx.json"
+    png = tmp_path / "bode.png"
+    argv = ["identify", str(sim), "--method", "arx", "--average", "--out", str(arx)]
+    assert (
+        main([*argv, "--arx-orders", "4,4,4,5,4", "--resample-to", "20", "--plot", str(png)]) == 0
+    )
+    d = json.loads(arx.read_text())
+    assert np.shape(d["Hpe"]["re"]) == (24,) and d["settings"]["orders"]["na"] == 4
+    assert png.stat().st_size > 10_000
+    fit = tmp_path / "fit.json"
+    assert main(["fit", str(arx), "--out", str(fit), "--quiet"]) == 0
+    f = json.loads(fit.read_text())
+    assert set(f["parameters"]) == {"Kv", "tau_vl", "tau_v", "Km", "tau_m", "zeta_nm", "omega_nm"}
+    assert set(f["crlb"]) == set(f["parameters"])
+    # An averaged 4-run ARX estimate of the Table 1 pilot: crossover near 2.07 rad/s.
+    assert abs(f["crossover_rad_s"]["Hpe"] - 2.07) < 0.3
+    assert f["phase_margin_deg"]["Hpe"] > 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["identify", "missing.npz", "--method", "fc", "--out", "r.json"], "no episode file"),
+        (["identify", "x.txt", "--method", "fc", "--out", "r.json"], "unknown episode file suffix"),
+        (["identify", "bad.csv", "--method", "fc", "--out", "r.json"], r"lacks the column"),
+        (
+            ["identify", "one.csv", "--method", "arx", "--out", "r.json", "--arx-orders", "4,4"],
+            "expects 5 integers",
+        ),
+        (["identify", "one.csv", "--method", "fc", "--out", "r.txt"], "unknown suffix"),
+        (["fit", "missing.json", "--out", "f.json"], "no identification result"),
+    ],
+)
+def test_identify_fit_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match) -> None:
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.csv").write_text("t,ft,fd,e,u\n0,0,0,0,0\n0.01,0,0,0,0\n")
+    (tmp_path / "x.txt").write_text("")
+    main(["simulate", "--runs", "1", "--out", "one.csv", "--quiet"])
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert re.search(match, capsys.readouterr().err)

@@ -1,0 +1,107 @@
+"""The whole Monte Carlo study against a plain per-run pipeline.
+
+*study*: :func:`agents.study.run_study` + :func:`agents.report.write_report` for ``--runs``
+runs (default 10,000: simulate, FC, ARX, both fits, statistics, figures), in a fresh
+temporary directory, with the default process pool (one worker per core). Prints wall time,
+stage times and peak memory (this process plus its workers, from ``getrusage``).
+
+*baseline*: per run, a single-env simulation loop (``RollTrackingEnv`` + single-env pilot),
+``fc_identify`` and ``arx_identify`` of that run, and ``fit_pilot_model`` (scipy
+``least_squares``) for each estimate; timed on ``--baseline-runs`` runs and extrapolated.
+
+Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tempfile
+import time
+
+import numpy as np
+
+
+def study(runs: int) -> tuple[float, dict]:
+    from agents.report import write_report
+    from agents.study import StudySettings, run_study
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        result = run_study(StudySettings(runs=runs), tmp, progress=False)
+        summary = write_report(result, tmp)
+        wall = time.perf_counter() - t0
+    return wall, summary
+
+
+def baseline(runs: int) -> float:
+    import dataclasses
+
+    from agents.pilot_model import PilotModelPilot
+    from agents.remnant import unit_remnant
+    from agents.simulation import remnant_gains
+    from identification.arx import RECOMMENDED_ORDERS, RECOMMENDED_RATE, arx_identify
+    from identification.episode import Episode
+    from identification.fit import fit_pilot_model
+    from identification.fourier import fc_identify
+    from mlid_env import RollTrackingEnv
+    from mlid_env.task import TrackingTask
+
+    task = TrackingTask(motion_cues=True)
+    quiet = dataclasses.replace(
+        task, target=task.target.scaled(0.0), disturbance=task.disturbance.scaled(0.0)
+    )
+    rng = np.random.default_rng(0)
+
+    def fly(t: TrackingTask, remnant: np.ndarray | None) -> dict[str, np.ndarray]:
+        env = RollTrackingEnv(task=t)
+        pilot = PilotModelPilot()
+        obs, _ = env.reset()
+        pilot.reset(remnant)
+        rec = {k: [] for k in ("ft", "fd", "e", "u", "x")}
+        done = False
+        while not done:
+            obs, _, _, done, info = env.step(pilot(obs))
+            if info["in_measurement"]:
+                for k in rec:
+                    rec[k].append(info[k])
+        return {k: np.array(v) for k, v in rec.items()}
+
+    t0 = time.perf_counter()
+    det = fly(task, None)
+    for _ in range(runs):
+        n0 = unit_remnant(rng, 1, task.total_steps, task.dt)
+        noise = fly(quiet, n0)
+        nw = n0[task.run_in_steps :, 0]
+        g = remnant_gains(det["u"], noise["u"][:, None], nw[:, None], 0.1)[0]
+        sig = {k: det[k] + g * noise[k] for k in det}
+        ep = Episode(t=task.dt * np.arange(8192), dt=task.dt, **sig)
+        fc = fc_identify(ep)
+        arx = arx_identify(
+            ep, orders=RECOMMENDED_ORDERS, resample_to=RECOMMENDED_RATE, omega=fc.omega
+        )
+        for est in (fc, arx):
+            fit_pilot_model(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
+    return (time.perf_counter() - t0) / runs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10_000)
+    parser.add_argument("--baseline-runs", type=int, default=3)
+    args = parser.parse_args()
+    wall, summary = study(args.runs)
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024**2
+    per_run = baseline(args.baseline_runs)
+    print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 60 s)")
+    for k, v in summary["stage_seconds"].items():
+        print(f"  {k:45s} {v:8.2f} s")
+    print(f"  peak memory: main process {own:.2f} GiB, largest worker {kids:.2f} GiB")
+    print(f"baseline per-run pipeline: {per_run:.2f} s/run -> {per_run * args.runs:.0f} s")
+    print(f"speed-up: {per_run * args.runs / wall:.1f}x")
+    print(f"Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+
+
+if __name__ == "__main__":
+    main()
