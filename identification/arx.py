@@ -32,7 +32,8 @@ Contents
 * :func:`arx_order_search` -- orders and delays over an :class:`ArxGrid` by Akaike's final
   prediction error (or AIC, MDL) from one QR of the full regression matrix (Sec. IV.A).
 * :func:`resample_episode` -- anti-aliasing filter and resampling (Sec. IV.D).
-* :func:`frf_variance` -- Eqs. (16)-(18) from the FRF's parameter gradient.
+* :func:`frf_variance` -- Eqs. (16)-(18) from the FRF's parameter gradient (with the sign
+  of the ``C3`` term of Eq. 16 as the first-order expansion gives it; see there).
 * :func:`vaf` (Eq. A3) and :func:`whiteness_test` (residual autocorrelation, Ljung-Box).
 * :func:`pem_fit` -- beyond the paper: MISO ARMAX, output-error and Box-Jenkins models by
   prediction-error minimisation (Sec. VI mentions Box-Jenkins; Sec. VII asks for them).
@@ -121,6 +122,10 @@ RECOMMENDED_ORDERS: tuple[int, int, int, int, int] = (8, 8, 8, 3, 2)
 #: Memory of one block of regression matrices in the batched fixed-order fit [bytes]: small
 #: enough to stay in cache (measured: 4 MiB blocks fit 1.5-3 times faster than 64 MiB ones).
 _BATCH_BYTES = 4 * 2**20
+
+#: Memory of the per-run work arrays (FRF gradients, free responses) processed at once by
+#: the methods of a batch model [bytes]; 10,000 runs are handled block by block.
+_CHUNK_BYTES = 32 * 2**20
 
 
 # ====================================================================== orders and grids
@@ -338,6 +343,31 @@ def _lags(s: NDArray[np.float64], lags: Iterable[int], t0: int) -> NDArray[np.fl
     return np.stack([s[..., t0 - L : n - L] for L in lags], axis=-1)
 
 
+def _qr_r(X: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Triangular factor ``R`` (..., k, k) of the QR factorisation of tall ``X`` (..., N, k).
+
+    Tall-skinny QR (TSQR; Demmel, Grigori, Hoemmen and Langou, SIAM J. Sci. Comput. 34(1),
+    2012, doi:10.1137/080731992): the rows are split into blocks of ``b = max(256, 4 k)``,
+    every block is factored (one batched ``numpy.linalg.qr`` call over blocks and runs), the
+    stacked ``R`` factors are factored again, and so on. The result is the Householder ``R``
+    up to the signs of its rows, which change neither the least-squares solution nor
+    ``R^{-1} R^{-T}``. The flop count equals one Householder QR; the gain is that every
+    LAPACK call is small and cache-resident, so multi-threaded BLAS never synchronises on
+    it (on a machine whose cores are busy, the direct call on a 790 x 25 matrix was measured
+    up to 100 times slower than with one thread; the blocked one is not).
+    """
+    *lead, N, k = X.shape
+    b = max(256, 4 * k)
+    while N > b:
+        nb = -(-N // b)
+        if nb * b != N:
+            X = np.concatenate([X, np.zeros((*lead, nb * b - N, k))], axis=-2)
+        R = np.linalg.qr(X.reshape(-1, b, k), mode="r")
+        X = R.reshape(*lead, nb * k, k)
+        N = nb * k
+    return np.linalg.qr(X, mode="r")
+
+
 def _regression(
     u: NDArray[np.float64],
     e: NDArray[np.float64],
@@ -400,6 +430,19 @@ class _PolynomialModel:
     # subclasses provide the block lengths
     def _blocks(self) -> dict[str, int]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _subset(self, sl: slice) -> _PolynomialModel:  # pragma: no cover - batch models only
+        raise NotImplementedError
+
+    def _run_slices(self, per_run_bytes: int) -> list[slice] | None:
+        """Blocks of runs whose work arrays fit :data:`_CHUNK_BYTES`; ``None`` if one block."""
+        if self.theta.ndim == 1:
+            return None
+        runs = self.theta.shape[0]
+        step = max(1, _CHUNK_BYTES // max(per_run_bytes, 1))
+        if step >= runs:
+            return None
+        return [slice(i, i + step) for i in range(0, runs, step)]
 
     def _block(self, name: str) -> NDArray[np.float64]:
         start = 0
@@ -502,6 +545,10 @@ class _PolynomialModel:
             ``std_phase_Hpx`` [deg], each of shape (..., nf).
         """
         w = np.asarray(omega, dtype=float)
+        slices = self._run_slices(2 * 16 * self.theta.shape[-1] * w.size)
+        if slices is not None:
+            parts = [self._subset(sl).frf_std(w) for sl in slices]
+            return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
         Hpe, Hpx, ge, gx = self._frf_and_gradient(w)
         assert ge is not None and gx is not None
         sm_e, sp_e = frf_variance(Hpe, ge, self.P)
@@ -545,43 +592,60 @@ class _PolynomialModel:
         u_arr = None if u is None else np.asarray(u, dtype=float)
         if u_arr is not None and u_arr.shape != e_arr.shape:
             raise ValueError(f"u must have the shape of e {e_arr.shape}; got {u_arr.shape}")
+        slices = self._run_slices(16 * (self.theta.shape[-1] + 2) * e_arr.shape[-1])
+        if slices is not None and e_arr.ndim == 2 and e_arr.shape[0] == self.theta.shape[0]:
+            return np.concatenate(
+                [
+                    self._subset(sl).simulate(
+                        e_arr[sl], -xm[sl], None if u_arr is None else u_arr[sl]
+                    )
+                    for sl in slices
+                ]
+            )
         den = _polymul_batch(self.A, self.F)
         be = np.concatenate([np.zeros((*self.Be.shape[:-1], self.nk_e)), self.Be], axis=-1)
         bx = np.concatenate([np.zeros((*self.Bx.shape[:-1], self.nk_x)), self.Bx], axis=-1)
         m = max(den.shape[-1], be.shape[-1], bx.shape[-1]) - 1
         lf = scipy.signal.lfilter
-
-        def one(b1: NDArray, b2: NDArray, d: NDArray, ei: NDArray, xi: NDArray, ui: Any) -> NDArray:
-            y = lf(b1, d, ei) + lf(b2, d, xi)
-            if ui is not None and m > 0 and np.all(np.isfinite(y)):
-                imp = np.zeros((m, ei.size))
-                imp[np.arange(m), np.arange(m)] = 1.0
-                G = lf([1.0], d, imp, axis=-1)
-                c = np.linalg.lstsq(G.T, ui - y, rcond=None)[0]
-                y = y + c @ G
-            return y
-
+        batch = den.ndim > 1
+        if batch and (e_arr.ndim != 2 or e_arr.shape[0] != den.shape[0]):
+            raise ValueError(
+                f"a model of {den.shape[0]} runs needs e and x of shape "
+                f"({den.shape[0]}, samples); got {e_arr.shape}"
+            )
         with np.errstate(all="ignore"):
-            if den.ndim == 1:
-                if e_arr.ndim == 1:
-                    return one(be, bx, den, e_arr, xm, u_arr)
-                return np.array(
+            if batch:
+                y = np.array(
                     [
-                        one(be, bx, den, e_arr[i], xm[i], None if u_arr is None else u_arr[i])
-                        for i in range(e_arr.shape[0])
+                        lf(be[i], den[i], e_arr[i]) + lf(bx[i], den[i], xm[i])
+                        for i in range(len(den))
                     ]
                 )
-            if e_arr.ndim != 2 or e_arr.shape[0] != den.shape[0]:
-                raise ValueError(
-                    f"a model of {den.shape[0]} runs needs e and x of shape "
-                    f"({den.shape[0]}, samples); got {e_arr.shape}"
-                )
-            return np.array(
-                [
-                    one(be[i], bx[i], den[i], e_arr[i], xm[i], None if u_arr is None else u_arr[i])
-                    for i in range(den.shape[0])
-                ]
-            )
+            else:
+                y = lf(be, den, e_arr, axis=-1) + lf(bx, den, xm, axis=-1)
+            if u_arr is None or m == 0:
+                return y
+            # Free responses G (runs, m, samples): impulse responses of 1/(A F) from t = 0..m-1.
+            n = e_arr.shape[-1]
+            imp = np.zeros((m, n))
+            imp[np.arange(m), np.arange(m)] = 1.0
+            if batch:
+                G = np.array([lf([1.0], d, imp, axis=-1) for d in den])
+            else:
+                G = np.broadcast_to(lf([1.0], den, imp, axis=-1), (*e_arr.shape[:-1], m, n))
+            ok = np.all(np.isfinite(G), axis=(-2, -1)) & np.all(np.isfinite(y), axis=-1)
+            if not np.any(ok):
+                return y  # an unstable model: no initial-condition fit
+            # Least squares by QR of [G^T | u - y] per run: c = R11^-1 r12.
+            Gok = G[ok] if batch or e_arr.ndim > 1 else G[None]
+            r = (u_arr - y)[ok] if e_arr.ndim > 1 else (u_arr - y)[None]
+            R = _qr_r(np.concatenate([np.swapaxes(Gok, -1, -2), r[..., None]], axis=-1))
+            c = scipy.linalg.solve_triangular(R[:, :m, :m], R[:, :m, m:])[..., 0]
+            fit = np.einsum("rm,rmn->rn", c, Gok)
+            if e_arr.ndim == 1:
+                return y + fit[0]
+            y[ok] += fit
+            return y
 
     def is_stable(self) -> NDArray[np.bool_] | bool:
         """Whether all roots of ``A F`` lie inside the unit circle (per run for a batch)."""
@@ -753,14 +817,28 @@ class ArxModel(_PolynomialModel):
         """
         u_, e_, x_ = _check_signals(u, e, x)
         o = self.orders
+        slices = self._run_slices(8 * (self.n_params + 1) * u_.shape[-1])
+        if slices is not None and u_.ndim == 2:
+            return np.concatenate(
+                [self._subset(sl).residuals(u_[sl], e_[sl], x_[sl]) for sl in slices]
+            )
         reg = _regression(u_, e_, -x_, o, o.max_lag)
         return reg[..., -1] - np.einsum("...np,...p->...n", reg[..., :-1], self.theta)
+
+    def _subset(self, sl: slice) -> ArxModel:
+        return dataclasses.replace(
+            self,
+            theta=self.theta[sl],
+            P=self.P[sl],
+            noise_variance=np.asarray(self.noise_variance)[sl],
+            loss=np.asarray(self.loss)[sl],
+        )
 
 
 def _criterion(name: str, loss: NDArray[np.float64], p: ArrayLike, n: int) -> NDArray[np.float64]:
     """FPE, AIC or MDL of a fit with mean squared residual ``loss``, ``p`` parameters, ``n`` rows.
 
-    * FPE ``= V (1 + p/N) / (1 - p/N)`` (Akaike's final prediction error, Ljung Eq. 16.33),
+    * FPE ``= V (1 + p/N) / (1 - p/N)`` (Akaike's final prediction error),
     * AIC ``= N ln V + 2 p``,
     * MDL ``= N ln V + p ln N`` (Rissanen; the same as BIC).
     """
@@ -799,9 +877,21 @@ def arx_fit(
 
     The regression ``y = Phi theta + nw`` (rows as in the module docstring, from the first
     sample at which every lag exists) is solved through the QR factorisation
-    ``[Phi | y] = Q R`` (``numpy.linalg.qr``): ``theta = R_11^{-1} r_12``, residual sum of
-    squares ``r_22^2``, and ``P = sigma^2 R_11^{-1} R_11^{-T}`` (Ljung 1999, Sec. 10.1); the
-    normal equations are never formed.
+    ``[Phi | y] = Q R`` (Householder QR by ``numpy.linalg.qr`` in the blocked TSQR form of
+    :func:`_qr_r`): ``theta = R_11^{-1} r_12``, residual sum of squares ``r_22^2``, and
+    ``P = sigma^2 R_11^{-1} R_11^{-T}`` by triangular solves (Ljung 1999, Sec. 10.1); the
+    normal equations are never formed and ``Q`` is never stored.
+
+    .. math::
+
+        \Phi = \begin{bmatrix}
+            -u(t_0-1) & \cdots & -u(t_0-n_a) & e(t_0-n_{k,e}) & \cdots
+                & x'(t_0-n_{k,x}-n_{b,x}+1) \\
+            \vdots & & & & & \vdots \\
+            -u(N-2) & \cdots & -u(N-1-n_a) & e(N-1-n_{k,e}) & \cdots
+                & x'(N-n_{k,x}-n_{b,x})
+        \end{bmatrix}, \quad
+        y = \begin{bmatrix} u(t_0) \\ \vdots \\ u(N-1) \end{bmatrix}
 
     Parameters
     ----------
@@ -833,7 +923,8 @@ def arx_fit(
     ArxModel
         For 2-D signals a batch model (leading runs axis on ``theta``, ``P``, ...). The runs
         are fitted separately with a batched QR (``numpy.linalg.qr`` on stacked matrices) in
-        blocks of about 4 MiB.
+        blocks of about 4 MiB: 10,000 runs of 800 samples with the recommended orders in about
+        4 s on one core (``benchmarks/bench_arx.py``).
 
     Raises
     ------
@@ -853,8 +944,7 @@ def arx_fit(
             f"record has {n} samples ({max(N, 0)} equations); more parameters than data"
         )
     if u_.ndim == 1:
-        R = np.linalg.qr(_regression(u_, e_, -x_, o, t0), mode="r")
-        sol = _solve_r(R, p, N)
+        sol = _solve_r(_qr_r(_regression(u_, e_, -x_, o, t0)), p, N)
         sol = {k: (float(v) if np.ndim(v) == 0 else v) for k, v in sol.items()}
     else:
         runs = u_.shape[0]
@@ -865,7 +955,7 @@ def arx_fit(
             sl = slice(s, s + chunk)
             k = min(chunk, runs - s)
             X = _regression(u_[sl], e_[sl], -x_[sl], o, t0, out=buf[:k])
-            parts.append(_solve_r(np.linalg.qr(X, mode="r"), p, N))
+            parts.append(_solve_r(_qr_r(X), p, N))
         sol = {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
     return ArxModel(*o, dt=dt, n_samples=N, **sol)
 
@@ -948,8 +1038,10 @@ def arx_order_search(
     grid : ArxGrid, optional
         Candidates; :meth:`ArxGrid.default` for ``dt`` if omitted.
     criterion : {"fpe", "aic", "mdl"}
-        Selection criterion (see :func:`_criterion`); the others remain available through
-        :meth:`OrderSearch.best`.
+        Selection criterion, with ``V`` the loss ``RSS / N`` and ``p`` the number of
+        coefficients: Akaike's final prediction error ``FPE = V (1 + p/N) / (1 - p/N)``
+        (Sec. IV.A), ``AIC = N ln V + 2 p`` or ``MDL = N ln V + p ln N`` (Rissanen, = BIC);
+        all three remain available through :meth:`OrderSearch.best`.
 
     Returns
     -------
@@ -988,7 +1080,7 @@ def arx_order_search(
         ],
         axis=-1,
     )
-    R = np.linalg.qr(full, mode="r")
+    R = _qr_r(full)
     iy = full.shape[1] - 1
     ia = np.arange(le.size + lx.size, le.size + lx.size + na_max)
     na_sel = np.asarray(grid.na)
@@ -1010,7 +1102,13 @@ def arx_order_search(
             # residual with the first k columns: sum of ry^2 over rows k..m-1
             tail = np.cumsum(ry2[:, ::-1], axis=1)[:, ::-1]
             k = nbe + nbx + na_sel
-            losses.append((tail[:, k] / N).ravel())
+            # A candidate whose columns are (numerically) dependent is over-parameterised
+            # (e.g. noise-free data of a lower-order system): it is left out (loss inf).
+            d = np.abs(np.diagonal(Rs, axis1=1, axis2=2))[:, :-1]
+            dependent = np.cumsum(d <= 1e-10 * d.max(axis=1, keepdims=True), axis=1) > 0
+            lk = tail[:, k] / N
+            lk[dependent[:, k - 1]] = np.inf
+            losses.append(lk.ravel())
             block = np.empty((G, na_sel.size, 5), dtype=np.int64)
             block[..., 0] = na_sel
             block[..., 1] = nbe
@@ -1020,10 +1118,10 @@ def arx_order_search(
             cands.append(block.reshape(-1, 5))
     candidates = np.concatenate(cands)
     loss = np.concatenate(losses)
-    if np.any(loss <= 0):
+    if not np.any(np.isfinite(loss) & (loss > 0)):
         raise ValueError(
-            "an ARX candidate fits the data exactly (zero residual); the signals are "
-            "deterministic and noise-free or the grid allows interpolation: give orders"
+            "every ARX candidate of the grid has dependent regressors or fits exactly; "
+            "the signals do not excite the grid's orders (give smaller orders)"
         )
     result = OrderSearch(
         orders=ArxOrders(0, 1, 1, 0, 0),
@@ -1330,22 +1428,21 @@ def arx_identify(
     ep, w, settings = _prepare(episode, average, resample_to, omega)
     u, e, x = ep.u, ep.e, ep.x
     settings.update({"criterion": criterion, "orders_fixed": orders is not None})
+    batch: ArxModel | None = None
+    models: list[ArxModel] = []
     if orders is not None:
-        model = arx_fit(u, e, x, ep.dt, orders)
-        models = [model] if u.ndim == 1 else None
-        batch = model
-        crit_values = model.criterion(criterion)
-        settings["orders"] = model.orders.to_dict()
+        # Fixed orders: one (batch) model, every run in the batched QR.
+        batch = arx_fit(u, e, x, ep.dt, orders)
+        crit_values = batch.criterion(criterion)
+        settings["orders"] = batch.orders.to_dict()
     else:
-        singles = []
+        # Orders searched run by run; each run is fitted with its own orders.
         searches = []
         for i in range(ep.n_runs):
             r = ep.run(i)
             s = arx_order_search(r.u, r.e, r.x, ep.dt, grid=grid, criterion=criterion)
             searches.append(s)
-            singles.append(arx_fit(r.u, r.e, r.x, ep.dt, s.orders))
-        models = singles
-        batch = None
+            models.append(arx_fit(r.u, r.e, r.x, ep.dt, s.orders))
         crit_values = np.array([s.value for s in searches])
         od = [s.orders.to_dict() for s in searches]
         settings["orders"] = od[0] if u.ndim == 1 else od
@@ -1358,7 +1455,6 @@ def arx_identify(
         res = batch.residuals(u, e, x)
         nv, n_used = batch.noise_variance, batch.n_samples
     else:
-        assert models is not None
         fr = [m.frf(w) for m in models]
         Hpe = np.array([f[0] for f in fr])
         Hpx = np.array([f[1] for f in fr])
@@ -1671,7 +1767,7 @@ def pem_fit(
 
     Minimises ``sum eps(t)^2`` of the prediction errors
     ``eps = D/C (A u - Be/F q^-nk_e e - Bx/F q^-nk_x x')`` with
-    ``scipy.optimize.least_squares`` (trust-region reflective) and the analytic Jacobian
+    ``scipy.optimize.least_squares`` (Levenberg-Marquardt, MINPACK) and the analytic Jacobian
     (each column a filtered, shifted signal), started from an ARX fit
     (:func:`_initial_theta`). Filters start from rest and the first ``max_lag`` errors are
     left out of the criterion.
@@ -1716,14 +1812,14 @@ def pem_fit(
     prob = _PemProblem(u_, e_, -x_, o)
     th0 = _initial_theta(u_, e_, x_, dt, s, o, init)
     sol = scipy.optimize.least_squares(
-        prob.fun, th0, jac=prob.jac, method="trf", x_scale="jac", max_nfev=max_nfev
+        prob.fun, th0, jac=prob.jac, method="lm", x_scale="jac", max_nfev=max_nfev
     )
     th = sol.x
     eps = prob.fun(th)
     rss = float(eps @ eps)
     p = th.size
     sigma2 = rss / (N - p)
-    R = np.linalg.qr(prob.jac(th), mode="r")
+    R = _qr_r(prob.jac(th))
     try:
         Rinv = scipy.linalg.solve_triangular(R, np.eye(p))
         P = sigma2 * Rinv @ Rinv.T
