@@ -19,8 +19,9 @@ demo: $(STAMP)
 	mkdir -p out
 	$(VENV)/bin/mlid simulate --runs 200 --seed 0 --remnant-ratio 0.1 --out out/simulated.npz
 
+# One BLAS thread: the tests' many small QR/lstsq calls run far slower with threads on 2 cores.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

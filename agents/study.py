@@ -73,16 +73,20 @@ class StudySettings:
         Sample rate [Hz] the ARX identification resamples to (Sec. IV.D).
     order_selection_runs : int
         Runs searched for the ARX orders.
+    steady_state : bool
+        Start every run in the periodic steady state (default); ``False`` flies the
+        experiment's 8.08 s run-in from rest, whose transient biases the low frequencies.
     """
 
     runs: int = 10_000
     seed: int = 0
     remnant_ratio: float = 0.1
     remnant_definition: str = "n"
-    chunk_size: int = 250
+    chunk_size: int = 1000
     arx_orders: tuple[int, ...] | None = None
-    arx_rate: float = 20.0
-    order_selection_runs: int = 20
+    arx_rate: float = 10.0
+    order_selection_runs: int = 10
+    steady_state: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.runs, bool) or not isinstance(self.runs, (int, np.integer)):
@@ -119,9 +123,15 @@ def _true_frf(omega: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
 
 
 def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
-    """The ARX structure held for the study: FPE choice on the first runs (the mode)."""
+    """The ARX structure held for the study, by Akaike's FPE pooled over the first runs.
+
+    Every run of the first ``order_selection_runs`` is searched over the default grid
+    (:meth:`identification.arx.ArxGrid.default` at ``arx_rate``); the structure with the
+    smallest mean ``log FPE`` over those runs is held. Pooling makes the choice stable: the
+    per-run minima scatter over near-equivalent structures.
+    """
     from agents.simulation import simulate_pilot_model
-    from identification.arx import arx_identify
+    from identification.arx import arx_order_search, resample_episode
 
     if settings.arx_orders is not None:
         return settings.arx_orders
@@ -131,13 +141,18 @@ def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
         remnant_ratio=settings.remnant_ratio,
         seed=[settings.seed, 0],
         remnant_definition=settings.remnant_definition,
+        steady_state=settings.steady_state,
     )
-    est = arx_identify(ep, criterion="fpe", resample_to=settings.arx_rate)
-    orders = est.settings["orders"]
-    orders = orders if isinstance(orders, list) else [orders]
-    keys = [tuple(o[k] for k in ("na", "nb_e", "nb_x", "nk_e", "nk_x")) for o in orders]
-    values, counts = np.unique(np.array(keys), axis=0, return_counts=True)
-    return tuple(int(v) for v in values[np.argmax(counts)])
+    ep = resample_episode(ep, settings.arx_rate).stacked()
+    total = None
+    candidates = None
+    for i in range(ep.n_runs):
+        search = arx_order_search(ep.u[i], ep.e[i], ep.x[i], ep.dt, criterion="fpe")
+        v = np.log(search.values())
+        total = v if total is None else total + v
+        candidates = search.candidates
+    assert total is not None and candidates is not None
+    return tuple(int(k) for k in candidates[int(np.argmin(total))])
 
 
 def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequence[int]) -> dict:
@@ -147,8 +162,9 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     (seconds per stage: simulate, fc, arx, fit, metrics).
     """
     from agents.simulation import simulate_pilot_model
-    from identification.arx import arx_identify
+    from identification.arx import arx_fit, resample_signals
     from identification.fit import fit_pilot_model_batch, pilot_model_frf
+    from identification.frf import FrequencyResponseEstimate
     from identification.fourier import fc_identify
     from identification.metrics import crossover, frf_statistics
 
@@ -161,6 +177,7 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
         seed=[settings.seed, index],
         remnant_definition=settings.remnant_definition,
         chunk_size=settings.chunk_size,
+        steady_state=settings.steady_state,
     )
     times["simulate"] = time.perf_counter() - t0
 
@@ -169,22 +186,22 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     times["fc"] = time.perf_counter() - t0
     omega = fc.omega
     t0 = time.perf_counter()
-    grid = np.union1d(omega, DENSE_OMEGA)
-    arx_all = arx_identify(ep, orders=arx_orders, resample_to=settings.arx_rate, omega=grid)
-    i_in = np.searchsorted(grid, omega)
-    i_dense = np.searchsorted(grid, DENSE_OMEGA)
+    # ARX: resample u, e, x (Sec. IV.D), one batched least-squares fit with the held orders,
+    # FRFs and their std (Eqs. 13-18) at the input frequencies, FRFs on the dense grid.
+    low, dt_low, _ = resample_signals({"u": ep.u, "e": ep.e, "x": ep.x}, ep.dt, settings.arx_rate)
+    model = arx_fit(low["u"], low["e"], low["x"], dt_low, tuple(arx_orders))
+    arx_pe, arx_px = model.frf(omega)
+    arx_std = model.frf_std(omega)
+    arx = FrequencyResponseEstimate(omega=omega, Hpe=arx_pe, Hpx=arx_px, method="arx", **arx_std)
+    dense_arx_pe, dense_arx_px = model.frf(DENSE_OMEGA)
     times["arx"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {"omega": omega}
     fits = {}
-    for name, est, sel in (("fc", fc, slice(None)), ("arx", arx_all, i_in)):
+    for name, est in (("fc", fc), ("arx", arx)):
         fits[name] = fit_pilot_model_batch(
-            omega,
-            est.Hpe[:, sel],
-            est.Hpx[:, sel],
-            est.std_mag_Hpe[:, sel],
-            est.std_mag_Hpx[:, sel],
+            omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx
         )
     times["fit"] = time.perf_counter() - t0
 
@@ -192,21 +209,21 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     true_pe, true_px = _true_frf(omega)
     hc = hc_frf(omega)
     hc_dense = hc_frf(DENSE_OMEGA)
-    for name, est, sel in (("fc", fc, slice(None)), ("arx", arx_all, i_in)):
+    for name, est in (("fc", fc), ("arx", arx)):
         fit = fits[name]
-        out[f"{name}_Hpe"] = est.Hpe[:, sel]
-        out[f"{name}_Hpx"] = est.Hpx[:, sel]
-        out[f"{name}_std_Hpe"] = est.std_mag_Hpe[:, sel]
-        out[f"{name}_std_Hpx"] = est.std_mag_Hpx[:, sel]
-        out[f"{name}_std_phase_Hpe"] = est.std_phase_Hpe[:, sel]
-        out[f"{name}_std_phase_Hpx"] = est.std_phase_Hpx[:, sel]
+        out[f"{name}_Hpe"] = est.Hpe
+        out[f"{name}_Hpx"] = est.Hpx
+        out[f"{name}_std_Hpe"] = est.std_mag_Hpe
+        out[f"{name}_std_Hpx"] = est.std_mag_Hpx
+        out[f"{name}_std_phase_Hpe"] = est.std_phase_Hpe
+        out[f"{name}_std_phase_Hpx"] = est.std_phase_Hpx
         out[f"{name}_theta"] = fit.theta
         out[f"{name}_crlb"] = fit.crlb
         out[f"{name}_fit_converged"] = fit.converged
         fit_pe, fit_px = pilot_model_frf(fit.theta, omega)
         for resp, h_est, h_fit, h_true, std in (
-            ("Hpe", est.Hpe[:, sel], fit_pe, true_pe, est.std_mag_Hpe[:, sel]),
-            ("Hpx", est.Hpx[:, sel], fit_px, true_px, est.std_mag_Hpx[:, sel]),
+            ("Hpe", est.Hpe, fit_pe, true_pe, est.std_mag_Hpe),
+            ("Hpx", est.Hpx, fit_px, true_px, est.std_mag_Hpx),
         ):
             st = frf_statistics(h_est, h_true, std)
             out[f"{name}_{resp}_rmse"] = st.rmse
@@ -220,8 +237,8 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
         if name == "fc":
             L_pe, L_px, w = est.Hpe * hc, est.Hpx * hc, omega
         else:
-            L_pe = arx_all.Hpe[:, i_dense] * hc_dense
-            L_px = arx_all.Hpx[:, i_dense] * hc_dense
+            L_pe = dense_arx_pe * hc_dense
+            L_px = dense_arx_px * hc_dense
             w = DENSE_OMEGA
         dense_pe, dense_px = pilot_model_frf(fit.theta, DENSE_OMEGA)
         for label, L, ww in (
@@ -247,16 +264,26 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     out["S_ftft"] = np.abs(Ft[0]) ** 2
     out["n_runs"] = np.array(ep.n_runs)
     if index == 0:  # one run's continuous ARX estimate for Fig. 8
-        out["fig8_arx_Hpe"] = arx_all.Hpe[0, i_dense]
-        out["fig8_arx_Hpx"] = arx_all.Hpx[0, i_dense]
-        out["fig8_arx_std_Hpe"] = arx_all.std_mag_Hpe[0, i_dense]
-        out["fig8_arx_std_Hpx"] = arx_all.std_mag_Hpx[0, i_dense]
+        first = model.run(0)
+        std0 = first.frf_std(DENSE_OMEGA)
+        out["fig8_arx_Hpe"] = dense_arx_pe[0]
+        out["fig8_arx_Hpx"] = dense_arx_px[0]
+        out["fig8_arx_std_Hpe"] = np.ravel(std0["std_mag_Hpe"])
+        out["fig8_arx_std_Hpx"] = np.ravel(std0["std_mag_Hpx"])
     times["metrics"] = time.perf_counter() - t0
     out["_times"] = times
     return out
 
 
 # --------------------------------------------------------------------------- driver
+def _single_threaded_blas() -> None:
+    """Pool initializer: one BLAS thread per worker (one worker per core already uses them
+    all; nested BLAS threads made small QR calls up to 100x slower on the 2-core machine)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
 def _settings_key(settings: StudySettings, arx_orders: Sequence[int]) -> str:
     d = {**settings.to_dict(), "arx_orders": list(arx_orders)}
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
@@ -363,7 +390,9 @@ def run_study(
         bar = tqdm(total=settings.n_chunks, initial=resumed, desc="study chunks", unit="chunk")
     own = executor is None
     if own:
-        executor = cf.ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
+        executor = cf.ProcessPoolExecutor(
+            max_workers=os.cpu_count() or 1, initializer=_single_threaded_blas
+        )
     assert executor is not None
     stage: dict[str, float] = {"arx_order_selection": t_orders}
     try:

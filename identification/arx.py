@@ -90,6 +90,7 @@ __all__ = [
     "pem_fit",
     "pem_identify",
     "resample_episode",
+    "resample_signals",
     "vaf",
     "whiteness_test",
 ]
@@ -1302,14 +1303,34 @@ def resample_episode(
             f"the highest input frequency {max_input_omega:.2f} rad/s; use a rate of at least "
             f"{max_input_omega / np.pi:.2f} Hz"
         )
-    ratio = Fraction(float(rate) * episode.dt).limit_denominator(1000)
-    if ratio == 1:
+    if Fraction(float(rate) * episode.dt).limit_denominator(1000) == 1:
         return episode
+    sig, dt_new, first = resample_signals(episode.signals(), episode.dt, rate, trim=trim)
+    n_new = next(iter(sig.values())).shape[-1]
+    t = episode.t[0] + dt_new * np.arange(first, first + n_new)
+    meta = {**episode.metadata, "resampled_from_dt": episode.dt, "resampled_to_hz": float(rate)}
+    return dataclasses.replace(episode, t=t, dt=dt_new, metadata=meta, **sig)
+
+
+def resample_signals(
+    signals: dict[str, NDArray[np.float64]], dt: float, rate: float, *, trim: bool = True
+) -> tuple[dict[str, NDArray[np.float64]], float, int]:
+    """The resampling of :func:`resample_episode` for a dict of ``(..., samples)`` arrays.
+
+    No checks of the rate against the input frequencies (the caller does them). Returns the
+    resampled signals, the new sample time [s] and the index (at the new rate) of the first
+    sample kept after trimming.
+    """
+    ratio = Fraction(float(rate) * dt).limit_denominator(1000)
     up, down = ratio.numerator, ratio.denominator
-    dt_new = episode.dt * down / up
-    sig = {
-        k: scipy.signal.resample_poly(v, up, down, axis=-1) for k, v in episode.signals().items()
-    }
+    dt_new = dt * down / up
+    sig = {}
+    for k, v in signals.items():
+        if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
+            # Time-major memory (as simulations record it): filter along the contiguous axis.
+            sig[k] = scipy.signal.resample_poly(v.T, up, down, axis=0).T
+        else:
+            sig[k] = scipy.signal.resample_poly(v, up, down, axis=-1)
     n_new = next(iter(sig.values())).shape[-1]
     cut = math.ceil(10 * max(up, down) / down) if trim else 0
     if n_new - 2 * cut < 2:
@@ -1317,10 +1338,7 @@ def resample_episode(
             f"resampling to {rate} Hz leaves {n_new - 2 * cut} samples; the record is too short"
         )
     sl = slice(cut, n_new - cut)
-    sig = {k: v[..., sl] for k, v in sig.items()}
-    t = episode.t[0] + dt_new * np.arange(cut, n_new - cut)
-    meta = {**episode.metadata, "resampled_from_dt": episode.dt, "resampled_to_hz": float(rate)}
-    return dataclasses.replace(episode, t=t, dt=dt_new, metadata=meta, **sig)
+    return {k: v[..., sl] for k, v in sig.items()}, dt_new, cut
 
 
 def _prepare(
