@@ -389,9 +389,7 @@ class PilotInterface:
     ) -> None:
         self.limitations = limitations if limitations is not None else Limitations()
         if not isinstance(self.limitations, Limitations):
-            raise TypeError(
-                f"limitations must be a Limitations; got {type(limitations).__name__}"
-            )
+            raise TypeError(f"limitations must be a Limitations; got {type(limitations).__name__}")
         self.env_obs_names = tuple(obs_names)
         self.dt = _number("dt", dt, low=0, strict=True)
         self.max_control = _number("max_control", max_control, low=0, strict=True)
@@ -502,7 +500,13 @@ class ObservationDelay(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        return self._line(np.asarray(obs, dtype=float)[None])[0], reward, terminated, truncated, info
+        return (
+            self._line(np.asarray(obs, dtype=float)[None])[0],
+            reward,
+            terminated,
+            truncated,
+            info,
+        )
 
 
 class ErrorHistory(gym.Wrapper):
@@ -526,7 +530,9 @@ class ErrorHistory(gym.Wrapper):
         super().__init__(env)
         task = _task_of(env)
         if "e" not in task.obs_names:
-            raise ValueError(f"the error history needs 'e' in the observation; got {task.obs_names}")
+            raise ValueError(
+                f"the error history needs 'e' in the observation; got {task.obs_names}"
+            )
         self._i_e = task.obs_names.index("e")
         self._line = HistoryLine(_count("length", length, 1), stride, 1)
         n = int(np.prod(env.observation_space.shape)) + self._line.length

@@ -164,8 +164,8 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     from agents.simulation import simulate_pilot_model
     from identification.arx import arx_fit, resample_signals
     from identification.fit import fit_pilot_model_batch, pilot_model_frf
-    from identification.frf import FrequencyResponseEstimate
     from identification.fourier import fc_identify
+    from identification.frf import FrequencyResponseEstimate
     from identification.metrics import crossover, frf_statistics
 
     settings = StudySettings(**{**settings_dict, "arx_orders": tuple(arx_orders)})
