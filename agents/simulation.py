@@ -71,8 +71,9 @@ def _fly(
     *,
     seed: int | None = None,
     reset: Callable[[], None] | None = None,
+    names: tuple[str, ...] = SIGNALS,
 ) -> dict[str, NDArray[np.float64]]:
-    """Fly ``runs`` runs; the window's signals time-major, ``(samples, runs)`` C-contiguous."""
+    """Fly ``runs`` runs; the window's ``names`` time-major, ``(samples, runs)`` C-contiguous."""
     env = RollTrackingVectorEnv(runs, task=task)
     obs, _ = env.reset(seed=seed)
     if reset is not None:
@@ -80,12 +81,12 @@ def _fly(
     n0, nm = task.run_in_steps, task.measurement_steps
     # One contiguous row per step; episodes get (runs, samples) views of these (transposes,
     # no copy). Fresh memory is costly, so nothing else of this size is allocated.
-    rows = {name: np.empty((nm, runs)) for name in SIGNALS}
+    rows = {name: np.empty((nm, runs)) for name in names}
     for _ in range(n0):
         obs, *_ = env.step(policy(obs))
     for j in range(nm):
         obs, _, _, _, info = env.step(policy(obs))
-        for name in SIGNALS:
+        for name in names:
             rows[name][j] = info[name]
     return rows
 
@@ -342,7 +343,9 @@ def iter_pilot_model_chunks(
             continue
         n0 = unit_remnant(rng, b, task.total_steps, task.dt)
         pilot = pilot_for(b)
-        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n))
+        # The forcing functions are zero in this flight: ft and fd of every run are the
+        # deterministic part's, shared as read-only broadcast views (no copies).
+        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
         rows["n"] = n0[task.run_in_steps : task.run_in_steps + nm]
         if g_common is None:
             g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
@@ -354,6 +357,8 @@ def iter_pilot_model_chunks(
             if name != "n":
                 arr += getattr(det, name)[0][:, None]
             out[name] = arr.T
+        for name in ("ft", "fd"):
+            out[name] = np.broadcast_to(getattr(det, name), (b, nm))
         _check_bounds(out["u"], task.max_control)
         yield dataclasses.replace(det, metadata=meta, **out)
 
