@@ -16,8 +16,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	mkdir -p out
-	$(VENV)/bin/mlid simulate --runs 200 --seed 0 --remnant-ratio 0.1 --out out/simulated.npz
+	$(VENV)/bin/mlid reproduce --runs 10000 --out mlid-report
 
 # One BLAS thread: the tests' many small QR/lstsq calls run far slower with threads on 2 cores.
 test: $(STAMP)
@@ -28,8 +27,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 
 bench: $(STAMP)
-	$(PY) benchmarks/bench_env.py
-	$(PY) benchmarks/bench_simulation.py
+	for b in benchmarks/bench_*.py; do OPENBLAS_NUM_THREADS=1 $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out mlid-report
