@@ -3,7 +3,7 @@
 *study*: :func:`agents.study.run_study` + :func:`agents.report.write_report` for ``--runs``
 runs (default 10,000: simulate, FC, ARX, both fits, statistics, figures), in a fresh
 temporary directory, with the default process pool (one worker per core). Prints wall time,
-stage times and peak memory (this process plus its workers, from ``getrusage``).
+stage times and peak memory (this process plus its workers, sampled from ``/proc``).
 
 *baseline*: per run, a single-env simulation loop (``RollTrackingEnv`` + single-env pilot),
 ``fc_identify`` and ``arx_identify`` of that run, and ``fit_pilot_model`` (scipy
@@ -15,11 +15,54 @@ Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3]``
 from __future__ import annotations
 
 import argparse
-import resource
+import os
 import tempfile
+import threading
 import time
 
 import numpy as np
+
+
+class TreeMemory:
+    """Peak resident memory of this process and all its descendants (sampled every 50 ms)."""
+
+    def __init__(self) -> None:
+        self.peak = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    @staticmethod
+    def _tree_rss() -> int:
+        children: dict[int, list[int]] = {}
+        rss: dict[int, int] = {}
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                with open(f"/proc/{pid}/stat") as fh:
+                    ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+                with open(f"/proc/{pid}/statm") as fh:
+                    rss[int(pid)] = int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(pid))
+        total, todo = 0, [os.getpid()]
+        while todo:
+            p = todo.pop()
+            total += rss.get(p, 0)
+            todo += children.get(p, [])
+        return total
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.peak = max(self.peak, self._tree_rss())
+            time.sleep(0.05)
+
+    def __enter__(self) -> TreeMemory:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def study(runs: int) -> tuple[float, dict]:
@@ -90,14 +133,13 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=10_000)
     parser.add_argument("--baseline-runs", type=int, default=3)
     args = parser.parse_args()
-    wall, summary = study(args.runs)
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024**2
+    with TreeMemory() as mem:
+        wall, summary = study(args.runs)
     per_run = baseline(args.baseline_runs)
     print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 60 s)")
     for k, v in summary["stage_seconds"].items():
         print(f"  {k:45s} {v:8.2f} s")
-    print(f"  peak memory: main process {own:.2f} GiB, largest worker {kids:.2f} GiB")
+    print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB (target < 4 GiB)")
     print(f"baseline per-run pipeline: {per_run:.2f} s/run -> {per_run * args.runs:.0f} s")
     print(f"speed-up: {per_run * args.runs / wall:.1f}x")
     print(f"Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
