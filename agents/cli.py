@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -53,8 +52,7 @@ def _out_path(text: str, suffixes: Sequence[str]) -> Path:
 
 # ------------------------------------------------------------------ simulate
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from agents.simulation import iter_pilot_model_chunks
-    from identification.episode import SIGNALS
+    from agents.simulation import simulate_pilot_model
     from mlid_env.task import TrackingTask
 
     out = _out_path(args.out, (".npz", ".csv", ".mat"))
@@ -69,31 +67,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     except (TypeError, ValueError) as exc:
         raise CliError(f"--run-in: {exc}") from None
     t0 = time.perf_counter()
-    chunks = iter_pilot_model_chunks(
+    episode = simulate_pilot_model(
         args.runs,
         task=task,
         remnant_ratio=args.remnant_ratio,
         seed=args.seed,
         steady_state=not args.from_rest,
-        chunk_size=min(args.runs, 2000),
+        progress=args.runs >= 200 and not args.quiet,
     )
-    show = args.runs >= 200 and not args.quiet
-    bar = None
-    if show:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=args.runs, desc="simulate", unit="run", file=sys.stderr)
-    parts = []
-    for ep in chunks:
-        parts.append(ep)
-        if bar is not None:
-            bar.update(ep.n_runs)
-    if bar is not None:
-        bar.close()
-    import dataclasses
-
-    sig = {k: np.concatenate([getattr(p, k) for p in parts]) for k in (*SIGNALS, "n")}
-    episode = dataclasses.replace(parts[0], **sig)
     if args.runs == 1:
         episode = episode.run(0)
     episode.save(out)

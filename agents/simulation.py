@@ -427,7 +427,7 @@ def simulate_pilot_model(
         remnant_scaling=remnant_scaling,
         remnant_definition=remnant_definition,
     )
-    if runs <= chunk_size:
+    if runs <= chunk_size and not progress:
         return next(chunks)
     bar = None
     if progress:
@@ -442,6 +442,8 @@ def simulate_pilot_model(
     if bar is not None:
         bar.close()
     first = parts[0]
+    if len(parts) == 1:
+        return first
     sig = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (*SIGNALS, "n")}
     return dataclasses.replace(first, **sig)
 
