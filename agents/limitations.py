@@ -200,10 +200,10 @@ class DelayLine:
     def __call__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         if self.steps == 0:
             return np.array(x, dtype=float)
-        self._pos = (self._pos + 1) % (self.steps + 1)
-        out = self._buf[self._pos].copy()  # the oldest sample, written steps samples ago
+        n = self.steps + 1
+        self._pos = (self._pos + 1) % n
         self._buf[self._pos] = x
-        return out
+        return self._buf[(self._pos + 1) % n].copy()  # the oldest: written `steps` calls ago
 
 
 class HistoryLine:
