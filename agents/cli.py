@@ -14,31 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.argtypes import finite_float, positive_int
+
 __all__ = ["main"]
 
 
 class CliError(Exception):
     """A user error reported as ``mlid: error: ...`` with exit status 2."""
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
-    return value
-
-
-def _float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number; got {text!r}")
-    return value
 
 
 def _out_path(text: str, suffixes: Sequence[str]) -> Path:
@@ -52,6 +34,16 @@ def _out_path(text: str, suffixes: Sequence[str]) -> Path:
 
 # ------------------------------------------------------------------ simulate
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    if args.agent is not None:
+        from agents.rl_agent import run_simulate_agent
+
+        if args.remnant_ratio != 0.1 or args.from_rest:
+            raise CliError(
+                "--remnant-ratio and --from-rest apply to the pilot model; an agent flies from "
+                "rest with its own motor noise (if trained with one)"
+            )
+        _out_path(args.out, (".npz", ".csv", ".mat"))
+        return run_simulate_agent(args)
     from agents.simulation import simulate_pilot_model
     from mlid_env.task import TrackingTask
 
@@ -93,6 +85,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  var(n)/var(u) {ratio.mean():.4f} (asked {args.remnant_ratio})")
         print(f"  wrote         {out} in {wall:.1f} s")
     return 0
+
+
+# --------------------------------------------------------------------- train
+def _cmd_train(args: argparse.Namespace) -> int:
+    from agents.rl_agent import run_train
+
+    return run_train(args)
 
 
 # ------------------------------------------------------------------ identify
@@ -266,6 +265,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
+    from agents.rl_cli import add_agent_arguments, add_train_arguments
+
     parser = argparse.ArgumentParser(
         prog="mlid",
         description="Multiloop identification of human (and not so human) pilots.",
@@ -273,14 +274,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("simulate", help="fly the pilot model through the roll-tracking env")
-    p.add_argument("--runs", type=_positive_int, default=1, help="number of runs (default 1)")
+    p.add_argument("--runs", type=positive_int, default=1, help="number of runs (default 1)")
     p.add_argument("--seed", type=int, default=0, help="remnant seed (default 0)")
     p.add_argument(
-        "--remnant-ratio", type=_float, default=0.1, help="var(n)/var(u) in [0, 0.9] (default 0.1)"
+        "--remnant-ratio",
+        type=finite_float,
+        default=0.1,
+        help="var(n)/var(u) in [0, 0.9] (default 0.1)",
     )
     p.add_argument(
         "--run-in",
-        type=_float,
+        type=finite_float,
         default=8.08,
         help="run-in before the window [s] (default 8.08); with the default steady-state start "
         "the window is periodic and the run-in only sets its time origin",
@@ -292,7 +296,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, help="output file: .npz, .csv (one run) or .mat")
     p.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
+    add_agent_arguments(p)
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("train", help="train an RL agent (stable-baselines3) on the task")
+    add_train_arguments(p)
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("identify", help="identify Hpe and Hpx from recorded episodes")
     p.add_argument("file", help="episodes: .npz, .csv or .mat (as mlid simulate writes them)")
@@ -302,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", help="Bode plot PNG (first run, or the average)")
     p.add_argument("--arx-orders", help="fix the ARX structure: NA,NBE,NBX,NKE,NKX")
     p.add_argument("--omega", help="ARX frequency grid LOW,HIGH,N [rad/s] instead of the inputs")
-    p.add_argument("--resample-to", type=_float, help="ARX: resample to this rate [Hz] first")
+    p.add_argument("--resample-to", type=finite_float, help="ARX: resample to this rate [Hz] first")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_identify)
 
@@ -317,15 +326,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="the Monte Carlo study of the seed paper, Sec. V")
     p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")
     p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
-    p.add_argument("--remnant-ratio", type=_float, default=0.1, help="var(n)/var(u) (default 0.1)")
+    p.add_argument(
+        "--remnant-ratio", type=finite_float, default=0.1, help="var(n)/var(u) (default 0.1)"
+    )
     p.add_argument("--out", default="mlid-report", help="report directory (default ./mlid-report)")
-    p.add_argument("--chunk-size", type=_positive_int, default=250, help="runs per chunk")
+    p.add_argument("--chunk-size", type=positive_int, default=250, help="runs per chunk")
     p.add_argument(
         "--sweep-remnant",
         default="",
         help="comma-separated remnant ratios for Figs. 14-15, e.g. 0.05,0.1,0.2,0.3,0.4,0.5",
     )
-    p.add_argument("--sweep-runs", type=_positive_int, default=500, help="runs per sweep point")
+    p.add_argument("--sweep-runs", type=positive_int, default=500, help="runs per sweep point")
     p.add_argument("--quiet", action="store_true", help="no progress bars, no summary")
     p.set_defaults(func=_cmd_reproduce)
     return parser

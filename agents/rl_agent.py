@@ -104,9 +104,9 @@ __all__ = [
 ]
 
 #: Algorithms an agent can be trained with (Stable-Baselines3 class names in lower case).
-ALGORITHMS: tuple[str, ...] = ("ppo", "sac")
+from agents.rl_cli import ALGORITHMS, PRETRAINED, add_agent_arguments, add_train_arguments
+
 #: Name that :func:`resolve_agent_path` maps to the agent shipped with the package.
-PRETRAINED = "pretrained"
 #: The shipped agent (PPO; regenerate with ``python -m agents.train_pretrained``).
 PRETRAINED_PATH = Path(__file__).resolve().parent / "data" / "pretrained_ppo.zip"
 #: Fixed normalisation scales of the observation entries [their units].
@@ -1032,84 +1032,6 @@ def train_agent(
 
 
 # ---------------------------------------------------------------- command line
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
-    return value
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
-    if not np.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0; got {text!r}")
-    return value
-
-
-def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``mlid train`` (see :func:`run_train`)."""
-    parser.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="algorithm (ppo)")
-    parser.add_argument(
-        "--timesteps", type=_positive_int, default=200_000, help="env steps (default 200000)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    parser.add_argument(
-        "--motion-cues", action="store_true", help="observe roll rate and roll acceleration"
-    )
-    parser.add_argument(
-        "--no-error-rate", action="store_true", help="do not observe the error rate"
-    )
-    parser.add_argument(
-        "--history", type=int, default=0, metavar="M", help="past errors observed (default 0)"
-    )
-    parser.add_argument(
-        "--history-stride",
-        type=_positive_int,
-        default=1,
-        metavar="S",
-        help="spacing of the past errors [samples] (default 1)",
-    )
-    parser.add_argument(
-        "--delay", type=_nonneg_float, default=0.0, help="observation delay [s] (default 0)"
-    )
-    parser.add_argument(
-        "--omega-nm",
-        type=_nonneg_float,
-        default=None,
-        help="neuromuscular low pass on the action [rad/s] (default off; Table 1: 12)",
-    )
-    parser.add_argument(
-        "--zeta-nm", type=_nonneg_float, default=0.3, help="its damping ratio (default 0.3)"
-    )
-    parser.add_argument(
-        "--motor-noise",
-        type=_nonneg_float,
-        default=0.0,
-        help="remnant standard deviation [control unit] (default 0)",
-    )
-    parser.add_argument(
-        "--motor-noise-kind",
-        choices=("remnant", "white"),
-        default="remnant",
-        help="Eq. (21) filtered or white noise (default remnant)",
-    )
-    parser.add_argument(
-        "--max-control",
-        type=_nonneg_float,
-        default=1.0,
-        help="control authority of the agent's env (default 1.0)",
-    )
-    parser.add_argument("--n-envs", type=_positive_int, default=None, help="parallel runs")
-    parser.add_argument("--out", default="agent.zip", help="agent file (.zip; default agent.zip)")
-    parser.add_argument("--quiet", action="store_true", help="no summary")
-
-
 def run_train(args: argparse.Namespace) -> int:
     """``mlid train``: train, save, fly the result once on the paper's forcing, print a summary."""
     limitations = Limitations(
@@ -1145,17 +1067,6 @@ def run_train(args: argparse.Namespace) -> int:
         print(f"  RMS e         {rms_error(ep):.4f} rad (paper's forcing functions)")
         print(f"  wrote         {result.path}")
     return 0
-
-
-def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``--agent`` argument of ``mlid simulate`` (see :func:`run_simulate_agent`)."""
-    parser.add_argument(
-        "--agent",
-        default=None,
-        metavar="AGENT.zip",
-        help=f"fly an RL agent (a zip from mlid train, or {PRETRAINED!r}) instead of the "
-        "pilot model; remnant-free unless the agent has motor noise",
-    )
 
 
 def run_simulate_agent(args: argparse.Namespace) -> int:

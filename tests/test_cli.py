@@ -105,3 +105,40 @@ def test_identify_fit_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match
         main(argv)
     assert exc.value.code == 2
     assert re.search(match, capsys.readouterr().err)
+
+
+def test_simulate_agent_and_train_commands(tmp_path: Path) -> None:
+    out = tmp_path / "agent.npz"
+    assert (
+        main(["simulate", "--agent", "pretrained", "--runs", "2", "--out", str(out), "--quiet"])
+        == 0
+    )
+    ep = Episode.load(out)
+    assert ep.u.shape == (2, 8192)
+    zip_path = tmp_path / "a.zip"
+    assert (
+        main(["train", "--timesteps", "1024", "--n-envs", "2", "--out", str(zip_path), "--quiet"])
+        == 0
+    )
+    assert zip_path.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["simulate", "--agent", "none.zip", "--out", "a.npz"], "no agent file"),
+        (
+            ["simulate", "--agent", "pretrained", "--remnant-ratio", "0.2", "--out", "a.npz"],
+            "apply to the pilot model",
+        ),
+        (["train", "--algo", "dqn", "--out", "a.zip"], "invalid choice: 'dqn'"),
+    ],
+)
+def test_agent_commands_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match) -> None:
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert re.search(match, capsys.readouterr().err)
