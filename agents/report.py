@@ -140,6 +140,10 @@ def _std_agreement(data: dict[str, NDArray]) -> dict[str, dict[str, Any]]:
 
 
 def _coherence(data: dict[str, NDArray]) -> dict[str, NDArray]:
+    """Eq. (A2) at the 24 input frequencies from the spectra summed over runs.
+
+    Meaningful for ``fd`` at the disturbance frequencies and for ``ft`` at the target
+    frequencies only (masks: ``S_fdfd``, ``S_ftft`` above 1e-6 of their peaks)."""
     n = float(data["n_runs"])
     g_fd = np.abs(data["S_fd_u"] / n) ** 2 / (data["S_fdfd"] * data["S_uu"] / n)
     g_ft = np.abs(data["S_ft_u"] / n) ** 2 / (data["S_ftft"] * data["S_uu"] / n)
@@ -307,12 +311,14 @@ def sweep_figures(sweep: list[tuple[float, StudyResult]], out: Path) -> dict[str
     cmap = plt.get_cmap("viridis")
     for i, (r, res) in enumerate(sweep):
         coh = _coherence(res.data)
-        d_idx = np.isin(w, res.data["omega"])  # all
+        d = res.data
+        # Each coherence at its own forcing function's frequencies (elsewhere S_ff is zero
+        # up to rounding and Eq. A2 is undefined).
+        on_fd = d["S_fdfd"] > 1e-6 * d["S_fdfd"].max()
+        on_ft = d["S_ftft"] > 1e-6 * d["S_ftft"].max()
         color = cmap(i / max(1, len(sweep) - 1))
-        k_fd = coh["fd"] > 0
-        ax[0].semilogx(w[d_idx & k_fd], coh["fd"][k_fd], "o-", ms=3, color=color, label=f"r={r}")
-        k_ft = coh["ft"] > 0
-        ax[1].semilogx(w[k_ft], coh["ft"][k_ft], "o-", ms=3, color=color)
+        ax[0].semilogx(w[on_fd], coh["fd"][on_fd], "o-", ms=3, color=color, label=f"r={r}")
+        ax[1].semilogx(w[on_ft], coh["ft"][on_ft], "o-", ms=3, color=color)
     ax[0].set_title("a) coherence fd -> u")
     ax[1].set_title("b) coherence ft -> u")
     for a in ax:
@@ -444,8 +450,8 @@ def write_report(
         "fc_tau_vl_at_bound_fraction": at_bound["fc"],
         "std_agreement": agreement,
         "coherence_mean": {
-            "fd": float(np.mean(coh["fd"][coh["fd"] > 0])),
-            "ft": float(np.mean(coh["ft"][coh["ft"] > 0])),
+            "fd": float(np.mean(coh["fd"][d["S_fdfd"] > 1e-6 * d["S_fdfd"].max()])),
+            "ft": float(np.mean(coh["ft"][d["S_ftft"] > 1e-6 * d["S_ftft"].max()])),
         },
         "fit_converged_fraction": {m: float(np.mean(d[f"{m}_fit_converged"])) for m in _METHODS},
         "anova": tests,

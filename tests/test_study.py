@@ -132,3 +132,15 @@ def test_reproduce_cli_bad_input(tmp_path: Path, capsys, argv, match) -> None:
         main(["reproduce", "--out", str(tmp_path / "r"), "--quiet", *argv])
     assert exc.value.code == 2
     assert re.search(match, capsys.readouterr().err)
+
+
+@pytest.mark.slow
+def test_reproduce_cli_with_sweep(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    argv = ["reproduce", "--runs", "6", "--chunk-size", "3", "--sweep-remnant", "0.1,0.4"]
+    assert main([*argv, "--sweep-runs", "4", "--out", str(out), "--quiet"]) == 0
+    for name in ("report.md", "fig14_coherence.png", "fig15_statistics_vs_remnant.png"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 6 and summary["settings"]["remnant_definition"] == "n"
+    assert 0 < summary["coherence_mean"]["fd"] <= 1
