@@ -110,14 +110,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
     episode = Episode.load(args.file)
     out = _out_path(args.out, (".json",))
+    plot_path = _out_path(args.plot, (".png",)) if args.plot else None
     omega = None
     if args.omega:
         try:
             lo, hi, n = (float(v) for v in args.omega.split(","))
         except ValueError:
             raise CliError(f"--omega expects LOW,HIGH,N (rad/s); got {args.omega!r}") from None
-        if not (0 < lo < hi) or n < 2:
-            raise CliError(f"--omega needs 0 < LOW < HIGH and N >= 2; got {args.omega!r}")
+        if not (0 < lo < hi) or n < 2 or n != int(n):
+            raise CliError(f"--omega needs 0 < LOW < HIGH and a whole N >= 2; got {args.omega!r}")
         omega = np.logspace(np.log10(lo), np.log10(hi), int(n))
     if args.method == "fc":
         from identification.fourier import fc_identify
@@ -141,10 +142,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             resample_to=args.resample_to,
         )
     est.save_json(out)
-    if args.plot:
+    if plot_path is not None:
         from identification.plotting import bode_plot
 
-        plot_path = _out_path(args.plot, (".png",))
         single = est if est.Hpe.ndim == 1 else est.run(0)
         bode_plot([single], path=plot_path, title=f"{args.file}: {est.method.upper()}")
     if not args.quiet:
@@ -168,6 +168,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 f"{args.result} holds {est.n_runs} runs; choose one with --run I "
                 "(or identify with --average)"
             )
+        if not 0 <= args.run < est.n_runs:
+            raise CliError(f"--run {args.run}: {args.result} holds runs 0..{est.n_runs - 1}")
         est = est.run(args.run)
     fit = fit_pilot_model(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
     p = fit.parameters
@@ -238,6 +240,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:
         result = run_study(settings, out, progress=not args.quiet)
+        # The main report first: a failing sweep must not lose it.
+        summary = write_report(result, out, extra_times={"total": time.perf_counter() - t0})
         sweep = []
         for r in sweep_values:
             # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
@@ -253,9 +257,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             sweep.append((r, run_study(s_r, out / "sweep" / f"r{r:g}", progress=not args.quiet)))
     except StudyError as exc:
         raise CliError(str(exc)) from None
-    summary = write_report(
-        result, out, sweep=sweep or None, extra_times={"total": time.perf_counter() - t0}
-    )
+    if sweep:
+        summary = write_report(
+            result, out, sweep=sweep, extra_times={"total": time.perf_counter() - t0}
+        )
     if not args.quiet:
         print(f"mlid reproduce: {summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
         print(f"  Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
@@ -330,7 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--remnant-ratio", type=finite_float, default=0.1, help="var(n)/var(u) (default 0.1)"
     )
     p.add_argument("--out", default="mlid-report", help="report directory (default ./mlid-report)")
-    p.add_argument("--chunk-size", type=positive_int, default=250, help="runs per chunk")
+    p.add_argument(
+        "--chunk-size", type=positive_int, default=1000, help="runs per chunk (default 1000)"
+    )
     p.add_argument(
         "--sweep-remnant",
         default="",
@@ -350,7 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except CliError as exc:
         parser.exit(2, f"mlid: error: {exc}\n")
-    except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
+    except (ValueError, TypeError, IndexError, FileNotFoundError, OSError) as exc:
         parser.exit(2, f"mlid: error: {exc}\n")
     return 2  # pragma: no cover
 

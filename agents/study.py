@@ -38,12 +38,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters, hc_frf
+from mlid_env.task import TrackingTask
 
 __all__ = ["StudyError", "StudySettings", "process_chunk", "run_study"]
 
 #: Dense grid [rad/s] for the continuous estimates (crossover and phase margin of ARX and of
 #: the fitted models).
 DENSE_OMEGA = np.logspace(np.log10(0.2), np.log10(25.0), 240)
+
+
+#: The paper's condition with ample control authority: the pilot model's control is the same
+#: for any ``max_control`` (actions are ``u / max_control``), only the clipping bound moves,
+#: so high remnant ratios of the sweep (``r`` up to 0.9) are never clipped.
+STUDY_TASK = TrackingTask(motion_cues=True, max_control=10.0)
 
 
 class StudyError(ValueError):
@@ -67,8 +74,8 @@ class StudySettings:
     chunk_size : int
         Runs per chunk.
     arx_orders : tuple of int or None
-        ``(na, nb_e, nb_x, nk_e, nk_x)`` at ``arx_rate``; ``None`` chooses them by FPE on the
-        first ``order_selection_runs`` runs (the most frequent choice).
+        ``(na, nb_e, nb_x, nk_e, nk_x)`` at ``arx_rate``; ``None`` chooses them by FPE pooled
+        over the first ``order_selection_runs`` runs (:func:`choose_arx_orders`).
     arx_rate : float
         Sample rate [Hz] the ARX identification resamples to (Sec. IV.D).
     order_selection_runs : int
@@ -142,6 +149,7 @@ def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
         seed=[settings.seed, 0],
         remnant_definition=settings.remnant_definition,
         steady_state=settings.steady_state,
+        task=STUDY_TASK,
     )
     ep = resample_episode(ep, settings.arx_rate).stacked()
     total = None
@@ -173,6 +181,7 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     t0 = time.perf_counter()
     ep = simulate_pilot_model(
         settings.chunk_runs(index),
+        task=STUDY_TASK,
         remnant_ratio=settings.remnant_ratio,
         seed=[settings.seed, index],
         remnant_definition=settings.remnant_definition,
@@ -182,7 +191,11 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     times["simulate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fc = fc_identify(ep)
+    # sigma of |H| for both methods: Eqs. (5), (7) as printed are the variance of the
+    # complex FC estimate (about twice that of |H|); "circular" takes the |H| share, the
+    # quantity Eq. (16) gives for ARX, so WMSE, SMV, Fig. 9 and the fit weights compare like
+    # with like.
+    fc = fc_identify(ep, magnitude_variance="circular")
     times["fc"] = time.perf_counter() - t0
     omega = fc.omega
     t0 = time.perf_counter()

@@ -142,3 +142,13 @@ def test_agent_commands_bad_input(tmp_path: Path, monkeypatch, capsys, argv, mat
         main(argv)
     assert exc.value.code == 2
     assert re.search(match, capsys.readouterr().err)
+
+
+def test_fit_run_index_out_of_range(tmp_path: Path, capsys) -> None:
+    sim = tmp_path / "s.npz"
+    main(["simulate", "--runs", "2", "--out", str(sim), "--quiet"])
+    res = tmp_path / "r.json"
+    main(["identify", str(sim), "--method", "fc", "--out", str(res), "--quiet"])
+    with pytest.raises(SystemExit):
+        main(["fit", str(res), "--run", "7", "--out", str(tmp_path / "f.json")])
+    assert "holds runs 0..1" in capsys.readouterr().err
