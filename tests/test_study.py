@@ -33,6 +33,7 @@ def small_study(tmp_path_factory) -> tuple[Path, dict]:
 
 def test_report_files(small_study) -> None:
     out, summary = small_study
+    assert summary["complete"] and summary["runs"] == 24
     for name in (
         "table3.csv",
         "table3.md",
@@ -88,7 +89,7 @@ def test_resume_with_other_settings_is_refused(tmp_path: Path) -> None:
     s = StudySettings(runs=4, chunk_size=4, seed=1, arx_orders=ORDERS)
     run_study(s, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
     other = StudySettings(runs=4, chunk_size=4, seed=2, arx_orders=ORDERS)
-    with pytest.raises(StudyError, match="other settings.*seed"):
+    with pytest.raises(StudyError, match=r"other settings.*seed"):
         run_study(other, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
 
 
@@ -144,3 +145,20 @@ def test_reproduce_cli_with_sweep(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 6 and summary["settings"]["remnant_definition"] == "n"
     assert 0 < summary["coherence_mean"]["fd"] <= 1
+
+
+@pytest.mark.slow
+def test_study_reproduces_the_papers_findings(tmp_path: Path) -> None:
+    """Table 3's direction and Fig. 9's agreement at 600 runs (10,000 in `mlid reproduce`).
+
+    Measured at 10,000 runs: ARX MAE below FC's for all seven parameters, ARX analytic /
+    sample std of |Hpe|, |Hpx| 0.98-1.10 at every input frequency. With 600 runs the sample
+    std itself scatters by 1/sqrt(2 * 599) = 2.9 % (up to ~8 % at the worst of 24
+    frequencies), hence 0.80-1.20 here.
+    """
+    result = run_study(StudySettings(runs=600, seed=11), tmp_path, progress=False)
+    summary = write_report(result, tmp_path)
+    assert summary["table3_direction_holds"], summary["table3"]
+    for resp in ("Hpe", "Hpx"):
+        agree = summary["std_agreement"][f"arx_{resp}"]
+        assert 0.80 < agree["analytic_over_sample_min"] <= agree["analytic_over_sample_max"] < 1.20
