@@ -53,6 +53,9 @@ __all__ = [
 SLOWEST_TIME_CONSTANT = 6.0
 #: E var(n) / E var(u_n) of Table 1's loop: the largest remnant ratio r (definition "n").
 EXPECTED_REACH = 0.36
+#: Extra settling of the remnant flight before the window with ``steady_state`` [s]: the
+#: variance transient of the 6 s mode decays as e^{-2 t / 6 s}, 1e-4 after 28 s in all.
+NOISE_SETTLE = 20.0
 
 
 class RemnantRatioError(ValueError):
@@ -330,8 +333,14 @@ def iter_pilot_model_chunks(
             det.u, task, pilot_for(1), remnant_ratio, remnant_definition
         )
     # 2. Remnant response per run with zero forcing, then 3. the exact per-run scaling.
+    # With steady_state the remnant response is flown NOISE_SETTLE s longer before the
+    # window, so it too is stationary there (the slow 6 s mode would leave the remnant's
+    # closed-loop variance ~2 % low after 8.08 s); from rest the experiment's run-in is kept.
     quiet = dataclasses.replace(
-        task, target=task.target.scaled(0.0), disturbance=task.disturbance.scaled(0.0)
+        task,
+        target=task.target.scaled(0.0),
+        disturbance=task.disturbance.scaled(0.0),
+        run_in=task.run_in + (NOISE_SETTLE if steady_state else 0.0),
     )
     rng = np.random.default_rng(seed)
     for start in range(0, runs, chunk_size):
@@ -341,12 +350,12 @@ def iter_pilot_model_chunks(
             _check_bounds(sig["u"], task.max_control)
             yield dataclasses.replace(det, n=np.zeros((b, nm)), metadata=meta, **sig)
             continue
-        n0 = unit_remnant(rng, b, task.total_steps, task.dt)
+        n0 = unit_remnant(rng, b, quiet.total_steps, task.dt)
         pilot = pilot_for(b)
         # The forcing functions are zero in this flight: ft and fd of every run are the
         # deterministic part's, shared as read-only broadcast views (no copies).
         rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
-        rows["n"] = n0[task.run_in_steps : task.run_in_steps + nm]
+        rows["n"] = n0[quiet.run_in_steps : quiet.run_in_steps + nm]
         if g_common is None:
             g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
         else:
