@@ -139,6 +139,17 @@ def _std_agreement(data: dict[str, NDArray]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _sweep_reading(sweep: list[tuple[float, StudyResult]]) -> str:
+    """How the mean RMSE of each method grows over the sweep (a data-driven sentence)."""
+    parts = []
+    for resp in ("Hpe", "Hpx"):
+        for m in _METHODS:
+            first = np.nanmean(sweep[0][1].data[f"{m}_{resp}_rmse"])
+            last = np.nanmean(sweep[-1][1].data[f"{m}_{resp}_rmse"])
+            parts.append(f"{_LABEL[m]} RMSE {resp} {first:.3g} -> {last:.3g}")
+    return "; ".join(parts) + f" from r = {sweep[0][0]} to r = {sweep[-1][0]}."
+
+
 def _coherence(data: dict[str, NDArray]) -> dict[str, NDArray]:
     """Eq. (A2) at the 24 input frequencies from the spectra summed over runs.
 
@@ -392,7 +403,12 @@ def write_report(
                 f"ARX {r['arx_mae'] / r['paper_arx_mae']:.2f}x the paper's MAE"
             )
     j_vl = FIT_PARAMETER_NAMES.index("tau_vl")
-    at_bound = {m: float(np.mean(d[f"{m}_theta"][:, j_vl] >= 19.99)) for m in _METHODS}
+    from identification.fit import DEFAULT_BOUNDS
+
+    vl_max = DEFAULT_BOUNDS["tau_vl"][1]
+    at_bound = {
+        m: float(np.mean(d[f"{m}_theta"][:, j_vl] >= vl_max * (1 - 1e-6))) for m in _METHODS
+    }
     why = []
     if notes:
         why = [
@@ -403,7 +419,7 @@ def write_report(
             "(Sec. IV.D), the runs start in the periodic steady state, and every fit takes "
             "the best of several delay starts. Where FC's tau_vl MAE is *higher*: "
             f"{at_bound['fc']:.0%} of the FC fits (ARX: {at_bound['arx']:.0%}) end on the "
-            "tau_vl bound of 20 s, because FC's low-frequency points (SNR below 1 under "
+            f"tau_vl bound of {vl_max:g} s, because FC's low-frequency points (SNR below 1 under "
             "1 rad/s) hardly constrain the lead, so that MAE measures the bound as much as "
             "the method."
         ]
@@ -476,6 +492,21 @@ def write_report(
     if notes:
         lines += ["", "Beyond a factor 2 of the paper: " + "; ".join(notes) + ".", "", *why]
     lines += ["", "## Figures", ""]
+    true_w = PilotModelParameters()
+    w = d["omega"]
+    inside = {}
+    for m in _METHODS:
+        count = 0
+        for resp, h_true in (("Hpe", true_w.Hpe(w)), ("Hpx", true_w.Hpx(w))):
+            mag = np.abs(d[f"{m}_{resp}"])
+            bias = np.abs(np.mean(mag, axis=0) - np.abs(h_true))
+            count += int(np.sum(bias <= 2.576 * np.std(mag, axis=0, ddof=1)))
+        inside[m] = count
+    width = {
+        m: np.diff(np.nanpercentile(d[f"{m}_theta"], [2.5, 97.5], axis=0), axis=0)[0]
+        for m in _METHODS
+    }
+    narrower = int(np.sum(width["arx"] < width["fc"]))
     reading = {
         "fig8": "one run: FC only at the 24 input frequencies with wide bars at low frequency; "
         "ARX continuous and closer to the model.",
@@ -492,13 +523,18 @@ def write_report(
             if k.startswith("fc")
         )
         + ".",
-        "fig10": "mean bias of |H| mostly inside the 99 % interval of the estimates.",
+        "fig10": "mean bias of |H| inside the 99 % interval at "
+        + ", ".join(f"{_LABEL[m]} {inside[m]}/48" for m in _METHODS)
+        + " of the input frequencies (both FRFs).",
         "fig11": "fitted-model FRFs (median parameters) on top of the true model.",
-        "fig12": "parameter means and 95 % intervals; ARX's intervals are the narrower.",
-        "fig13": "RMSE/WMSE/SMV, crossover frequencies and phase margins; FC's phase margin "
-        "suffers from interpolating between input frequencies.",
-        "fig14": "coherence falls as the remnant share grows.",
-        "fig15": "FC's error and variance grow faster with remnant than ARX's.",
+        "fig12": "parameter means and 95 % intervals; ARX's interval is the narrower for "
+        f"{narrower}/7 parameters.",
+        "fig13": "RMSE/WMSE/SMV, crossover frequencies and phase margins; ARX is lower for "
+        f"{sum(t['arx_lower'] for t in tests[7:])}/{len(tests) - 7} of these measures "
+        "(see anova.csv; FC's phase margin suffers from interpolating between its points).",
+        "fig14": "coherence at the input frequencies for each remnant ratio of the sweep.",
+        "fig15": "statistics against the remnant ratio: "
+        + (_sweep_reading(sweep) if sweep else "no sweep run."),
     }
     for key, name in files.items():
         lines += [f"![{key}]({name})", "", f"*{key}*: {reading.get(key, '')}", ""]
