@@ -89,7 +89,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
 
     ## Arguments
 
-    ``gymnasium.make("mlid/RollTracking-v0", motion_cues=True, error_rate=False,
+    ``gymnasium.make("mlid/RollTracking-v0", motion_cues=False, error_rate=False,
     control_weight=0.0, max_control=2.0, random_phases=False, run_in=8.08,
     measurement_time=None, target=None, disturbance=None, dt=0.01, Kc=4.0,
     render_mode=None)``; see :class:`~mlid_env.task.TrackingTask` for each. ``reset`` accepts
