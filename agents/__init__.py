@@ -5,6 +5,7 @@
 * :mod:`~agents.simulation` -- flying pilots and the Monte Carlo simulation;
 * :mod:`~agents.rl_agent`, :mod:`~agents.limitations` -- RL pilots (stable-baselines3) and
   human-like limitations;
+* :mod:`~agents.compare` -- several pilots identified alike and compared side by side;
 * :mod:`~agents.study`, :mod:`~agents.report` -- the paper's Monte Carlo study and report;
 * :mod:`~agents.cli` -- the ``mlid`` command line.
 

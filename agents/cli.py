@@ -94,6 +94,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return run_train(args)
 
 
+# ------------------------------------------------------------------- compare
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from agents.compare import run_compare
+
+    return run_compare(args)
+
+
 # ------------------------------------------------------------------ identify
 def _parse_orders(text: str) -> tuple[int, ...]:
     try:
@@ -270,6 +277,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
+    from agents.compare import add_compare_arguments
     from agents.rl_cli import add_agent_arguments, add_train_arguments
 
     parser = argparse.ArgumentParser(
@@ -327,6 +335,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", nargs="?", const=True, help="Bode plot PNG (default FIT.png)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("compare", help="identify several pilots alike and compare them")
+    add_compare_arguments(p)
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("reproduce", help="the Monte Carlo study of the seed paper, Sec. V")
     p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")
