@@ -1140,16 +1140,19 @@ def arx_order_search(
 
 # ====================================================================== validation
 def vaf(u: ArrayLike, u_sim: ArrayLike) -> NDArray[np.float64] | float:
-    r"""Variance accounted for, Eq. (A3) [%]: ``(1 - sum |u - u_sim|^2 / sum u^2) * 100``.
+    r"""Variance accounted for, Eq. (A3) [%], as :func:`identification.metrics.vaf`.
 
     Over the last axis; ``u_sim`` should be the *simulated* model output
-    (:meth:`ArxModel.simulate`), not the one-step prediction.
+    (:meth:`ArxModel.simulate`), not the one-step prediction. A run whose simulated output
+    diverged (an unstable ``A``) gets ``-inf`` instead of an error.
     """
+    from identification.metrics import vaf as _vaf
+
     u_ = np.asarray(u, dtype=float)
     s = np.asarray(u_sim, dtype=float)
-    with np.errstate(all="ignore"):
-        out = (1 - np.sum((u_ - s) ** 2, axis=-1) / np.sum(u_**2, axis=-1)) * 100
-    out = np.where(np.isfinite(out), out, -np.inf)
+    finite = np.all(np.isfinite(s), axis=-1)
+    out = np.asarray(_vaf(u_, np.where(finite[..., None], s, 0.0)), dtype=float)
+    out = np.where(finite, out, -np.inf)
     return float(out) if out.ndim == 0 else out
 
 
@@ -1419,9 +1422,12 @@ def arx_identify(
         Candidates of the search; :meth:`ArxGrid.default` at the working sample time.
     average : bool
         Average the runs in the time domain first (one estimate). This divides the remnant
-        variance by the number of runs, but not the closed-loop bias of the ARX noise model
-        (Eq. 15 is a ratio of remnant spectra, independent of their level): on the paper's
-        data averaged over 300 runs the FRFs are still 7 % (``Hpe``) and 16 % (``Hpx``) off.
+        variance by the number of runs, but the closed-loop bias of the ARX noise model
+        (Eq. 15) falls off only very slowly with the remnant level (worst |Hpx| error at
+        10 Hz with :data:`RECOMMENDED_ORDERS`: 60 % at r = 0.1, 25 % at 1e-2, 14 % at 1e-4,
+        0.5 % at 1e-8; a structure with poorly determined directions given 24 forcing
+        lines): on the paper's data averaged over 300 runs the FRFs are still 7 % (``Hpe``)
+        and 16 % (``Hpx``) off.
     omega : array_like, optional
         Frequencies [rad/s] of the FRFs; by default the episode's input frequencies (both
         forcing functions, sorted) when known, else 100 log-spaced points from 0.1 rad/s to

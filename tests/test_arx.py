@@ -308,8 +308,10 @@ def test_order_search_on_a_pilot_run(paper_10hz) -> None:
 def test_averaging_and_frequency_grid(paper_10hz, true_params) -> None:
     fre = arx_identify(paper_10hz, orders=RECOMMENDED_ORDERS, average=True)
     assert fre.Hpe.shape == (24,) and fre.settings["averaged_runs"] == 300
-    # Averaging removes the remnant's variance but not the closed-loop bias of the ARX
-    # noise model (Eq. 15 is scale-free): measured 7 % (Hpe) and 16 % (Hpx).
+    # Averaging removes the remnant's variance but hardly the closed-loop bias of the ARX
+    # noise model (Eq. 15; it falls off only very slowly with the remnant level, see
+    # arx_identify). Measured here: 7 % (Hpe) and 16 % (Hpx); the bounds are those figures
+    # with a margin of about half, as a regression guard, not a known answer.
     assert_allclose(fre.Hpe, true_params.Hpe(fre.omega), rtol=0.12)
     assert_allclose(fre.Hpx, true_params.Hpx(fre.omega), rtol=0.25)
     # VAF ~95 % on averaged data, as Sec. VI reports for 10 averaged runs.
