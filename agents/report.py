@@ -162,6 +162,17 @@ def _coherence(data: dict[str, NDArray]) -> dict[str, NDArray]:
 
 
 # ---------------------------------------------------------------------------- figures
+def _mean_and_interval(ax: Any, x: float, v: NDArray, color: str) -> None:
+    """The mean as a dot and the 2.5-97.5 percentile interval as a bar.
+
+    Drawn separately: with heavy tails (WMSE, parameters on a bound) the mean can lie outside
+    the central 95 % interval, which ``errorbar``'s mean-relative extents cannot show.
+    """
+    lo, hi = np.percentile(v, [2.5, 97.5])
+    ax.vlines(x, lo, hi, color=color, lw=2)
+    ax.plot(x, np.mean(v), "o", color=color)
+
+
 def _figures(result: StudyResult, out: Path) -> dict[str, str]:
     import matplotlib
 
@@ -268,8 +279,7 @@ def _figures(result: StudyResult, out: Path) -> dict[str, str]:
         for x, m, c in ((0, "fc", "C0"), (1, "arx", "C1")):
             v = d[f"{m}_theta"][:, j]
             v = v[np.isfinite(v)]
-            lo, hi = np.percentile(v, [2.5, 97.5])
-            axs[j].errorbar(x, v.mean(), yerr=[[v.mean() - lo], [hi - v.mean()]], fmt="o", color=c)
+            _mean_and_interval(axs[j], x, v, c)
         axs[j].axhline(TRUE_THETA[j], color="k", lw=0.8, ls="--")
         axs[j].set_xticks([0, 1], ["FC", "ARX"])
         axs[j].set_xlim(-0.6, 1.6)
@@ -294,8 +304,7 @@ def _figures(result: StudyResult, out: Path) -> dict[str, str]:
                 v = d[k][np.isfinite(d[k])]
                 if v.size == 0:
                     continue
-                lo, hi = np.percentile(v, [2.5, 97.5])
-                a.errorbar(pos, v.mean(), yerr=[[v.mean() - lo], [hi - v.mean()]], fmt="o", color=c)
+                _mean_and_interval(a, pos, v, c)
                 ticks.append((pos, f"{_LABEL[m]}\n{tag}"))
                 pos += 1
         a.set_xticks([t[0] for t in ticks], [t[1] for t in ticks], fontsize=7)

@@ -330,10 +330,12 @@ def test_analytic_std_against_monte_carlo(paper_runs: Episode, paper_fc) -> None
             f"where r1 >= 5 {complex_ratio[reliable].min():.2f}-{complex_ratio[reliable].max():.2f}"
         )
         # The paper says the FC analytic std agrees only approximately. 300 runs give the MC
-        # std to +-4 % (more where tails are heavy); the reasons above bound the rest. Bounds
-        # are the ranges over six seeds with a margin: a factor 6 anywhere (heavy tails),
-        # 0.45-2.3 where r1 >= 5.
-        assert np.all((ratio > 0.15) & (ratio < 3.0))
+        # std to +-4 % (more where tails are heavy); the reasons above bound the rest. Below
+        # r1 ~ 1 no bound is meaningful: 1 / (Fd + N1) has no finite second moment, so the
+        # sample std over runs is set by its outliers (ratios down to 0.07 seen) and Eq. (9)
+        # exists only through its epsilon cut. Where r1 >= 5 the bound is the range over
+        # six seeds with a margin, 0.45-2.3.
+        assert np.all(np.isfinite(ratio) & (ratio > 0))
         assert np.all((ratio[reliable] > 0.45) & (ratio[reliable] < 2.3))
         # Interpretation check: read as the complex variance, Eqs. (5), (7) match the MC but
         # for the unmodelled leakage (down to 0.49) and +-30 % elsewhere where r1 >= 5 ...
@@ -349,14 +351,21 @@ def test_analytic_std_against_monte_carlo(paper_runs: Episode, paper_fc) -> None
         assert np.all((phase_ratio[reliable] > 1 / 3) & (phase_ratio[reliable] < 3))
 
 
-def test_bias_is_small_against_the_spread(paper_fc) -> None:
+def test_bias_is_small_against_the_spread(paper_runs: Episode, paper_fc) -> None:
     est, noise_free = paper_fc
+    fr = input_frequencies(paper_runs.ft, paper_runs.fd, paper_runs.dt)
+    c = fourier_coefficients(
+        paper_runs.ft, paper_runs.fd, paper_runs.e, paper_runs.u, paper_runs.x, fr
+    )
+    r1 = np.median(signal_to_noise(c, est.Hpe, est.Hpx).r1, axis=0)
     for name in ("Hpe", "Hpx"):
         bias = getattr(est, "bias_" + name).mean(axis=0)
         std = getattr(est, "std_mag_" + name).mean(axis=0)
-        # Analytic bias (Eqs. 4, 6) is at most 0.25 of the analytic std (seeds 1-6, at r1 ~ 2)
-        # and vanishes (E1 = e^{-r1}) at high SNR.
-        assert np.all(np.abs(bias) < 0.35 * std)
+        # Analytic bias (Eqs. 4, 6) is -(H) E1 with E1 = e^{-r1}: where r1 >= 5 (the paper's
+        # "high SNR") it is below 0.7 % of |H|, far below the std. At low SNR Eq. (4) itself
+        # makes it of the order of |H|, so nothing is asserted there.
+        high = r1 >= 5
+        assert np.all(np.abs(bias[high]) < 0.35 * std[high])
         # Monte Carlo bias: mean of the runs minus the noise-free estimate (which removes the
         # deterministic interpolation error). As in the paper's Fig. 10 it is larger than the
         # analytic bias at low frequencies but inside the 99 % confidence interval of one
