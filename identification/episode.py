@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import json
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -303,6 +304,15 @@ class Episode:
         else:
             raise EpisodeFormatError(f"{source} has neither t nor dt; one is needed for timing")
         t = np.asarray(data["t"], dtype=float).ravel() if "t" in data else dt * np.arange(samples)
+        u_shape = arrays["u"].shape
+        if len(u_shape) == 2 and u_shape[0] > u_shape[1]:
+            warnings.warn(
+                f"{source}: signals have shape {u_shape}, read as (runs, samples) = "
+                f"({u_shape[0]} runs, {u_shape[1]} samples); if they are (samples, runs), "
+                "transpose them before loading",
+                UserWarning,
+                stacklevel=3,
+            )
         target = _read_multisine(data, "target", source)
         disturbance = _read_multisine(data, "disturbance", source)
         metadata: dict[str, Any] = {}

@@ -102,3 +102,9 @@ def test_bad_arrays() -> None:
         Episode(t=np.array([0, 0.01, 0.03, 0.04, 0.05]), dt=0.01, **ok)
     with pytest.raises(EpisodeFormatError, match="dt must be positive"):
         Episode(t=t, dt=-0.01, **ok)
+
+
+def test_transposed_looking_arrays_warn() -> None:
+    sig = {k: np.zeros((50, 4)) for k in ("ft", "fd", "e", "u", "x")}
+    with pytest.warns(UserWarning, match=r"read as \(runs, samples\)"):
+        Episode.from_arrays({**sig, "dt": 0.01})
