@@ -478,6 +478,11 @@ def write_report(
             "fd": float(np.mean(coh["fd"][d["S_fdfd"] > 1e-6 * d["S_fdfd"].max()])),
             "ft": float(np.mean(coh["ft"][d["S_ftft"] > 1e-6 * d["S_ftft"].max()])),
         },
+        "no_crossover_runs": {
+            k[: -len("_wc")]: int(np.sum(~np.isfinite(v)))
+            for k, v in d.items()
+            if k.endswith("_wc")
+        },
         "fit_converged_fraction": {m: float(np.mean(d[f"{m}_fit_converged"])) for m in _METHODS},
         "anova": tests,
         "figures": files,

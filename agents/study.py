@@ -29,6 +29,7 @@ import hashlib
 import json
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,7 +175,7 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
     from identification.fit import fit_pilot_model_batch, pilot_model_frf
     from identification.fourier import fc_identify
     from identification.frf import FrequencyResponseEstimate
-    from identification.metrics import crossover, frf_statistics
+    from identification.metrics import NoCrossoverWarning, crossover, frf_statistics
 
     settings = StudySettings(**{**settings_dict, "arx_orders": tuple(arx_orders)})
     times: dict[str, float] = {}
@@ -260,7 +261,10 @@ def process_chunk(settings_dict: dict[str, Any], index: int, arx_orders: Sequenc
             (f"{name}fit_Hpe", dense_pe * hc_dense, DENSE_OMEGA),
             (f"{name}fit_Hpx", dense_px * hc_dense, DENSE_OMEGA),
         ):
-            c = crossover(ww, L)
+            with warnings.catch_warnings():
+                # A few noisy runs have no crossing in the band: nan, counted in the summary.
+                warnings.simplefilter("ignore", NoCrossoverWarning)
+                c = crossover(ww, L)
             out[f"{label}_wc"] = np.asarray(c.omega_c, dtype=float)
             out[f"{label}_pm"] = np.asarray(c.phase_margin_deg, dtype=float)
     # Spectra at the input frequencies for the coherence of Eq. (A2) (summed over runs).
