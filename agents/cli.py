@@ -37,7 +37,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.agent is not None:
         from agents.rl_agent import run_simulate_agent
 
-        if args.remnant_ratio != 0.1 or args.from_rest:
+        if args.remnant_ratio is not None or args.from_rest:
             raise CliError(
                 "--remnant-ratio and --from-rest apply to the pilot model; an agent flies from "
                 "rest with its own motor noise (if trained with one)"
@@ -52,6 +52,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise CliError(
             f"a .csv file holds one run; asked for --runs {args.runs} (use .npz or .mat)"
         )
+    if args.remnant_ratio is None:
+        args.remnant_ratio = 0.1
     if not 0.0 <= args.remnant_ratio <= 0.9:
         raise CliError(f"--remnant-ratio must be in [0, 0.9]; got {args.remnant_ratio}")
     try:
@@ -292,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--remnant-ratio",
         type=finite_float,
-        default=0.1,
-        help="var(n)/var(u) in [0, 0.9] (default 0.1)",
+        default=None,
+        help="var(n)/var(u) in [0, 0.9] (default 0.1; pilot model only)",
     )
     p.add_argument(
         "--run-in",
