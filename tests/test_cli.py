@@ -128,7 +128,7 @@ def test_simulate_agent_and_train_commands(tmp_path: Path) -> None:
     [
         (["simulate", "--agent", "none.zip", "--out", "a.npz"], "no agent file"),
         (
-            ["simulate", "--agent", "pretrained", "--remnant-ratio", "0.2", "--out", "a.npz"],
+            ["simulate", "--agent", "pretrained", "--remnant-ratio", "0.1", "--out", "a.npz"],
             "apply to the pilot model",
         ),
         (["train", "--algo", "dqn", "--out", "a.zip"], "invalid choice: 'dqn'"),
