@@ -109,6 +109,13 @@ from agents.rl_cli import ALGORITHMS, PRETRAINED, add_agent_arguments, add_train
 #: Name that :func:`resolve_agent_path` maps to the agent shipped with the package.
 #: The shipped agent (PPO; regenerate with ``python -m agents.train_pretrained``).
 PRETRAINED_PATH = Path(__file__).resolve().parent / "data" / "pretrained_ppo.zip"
+#: The shipped agents by name: ``"pretrained"`` (tracks far better than a person) and
+#: ``"humanlike"`` (trained with a 0.15 s observation delay, neuromuscular filter, motor
+#: noise and a control penalty; see :mod:`agents.train_humanlike`).
+SHIPPED_AGENTS: dict[str, Path] = {
+    PRETRAINED: PRETRAINED_PATH,
+    "humanlike": PRETRAINED_PATH.with_name("humanlike_ppo.zip"),
+}
 #: Fixed normalisation scales of the observation entries [their units].
 OBS_SCALES: dict[str, float] = {
     "e": 0.05,
@@ -633,13 +640,16 @@ class Agent:
 
 
 def resolve_agent_path(agent: str | Path) -> Path:
-    """``"pretrained"`` -> :data:`PRETRAINED_PATH`; otherwise the path, which must exist."""
-    if isinstance(agent, str) and agent == PRETRAINED:
-        path = PRETRAINED_PATH
+    """A shipped agent's name (:data:`SHIPPED_AGENTS`) -> its file; otherwise the path, which
+    must exist."""
+    if isinstance(agent, str) and agent in SHIPPED_AGENTS:
+        path = SHIPPED_AGENTS[agent]
     elif isinstance(agent, (str, Path)):
         path = Path(agent)
     else:
-        raise TypeError(f"agent must be a path or {PRETRAINED!r}; got {type(agent).__name__}")
+        raise TypeError(
+            f"agent must be a path or one of {sorted(SHIPPED_AGENTS)}; got {type(agent).__name__}"
+        )
     if not path.is_file():
         raise FileNotFoundError(f"no agent file at {str(path)!r}")
     return path

@@ -84,6 +84,6 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
         "--agent",
         default=None,
         metavar="AGENT.zip",
-        help=f"fly an RL agent (a zip from mlid train, or {PRETRAINED!r}) instead of the "
-        "pilot model; remnant-free unless the agent has motor noise",
+        help=f"fly an RL agent (a zip from mlid train, or a shipped one: {PRETRAINED!r}, "
+        "'humanlike') instead of the pilot model; remnant-free unless the agent has motor noise",
     )
