@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.argtypes import finite_float, positive_int
+from identification.atomic import atomic_write_text
 
 __all__ = ["main"]
 
@@ -199,9 +200,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     d["estimate_crossover_rad_s"] = {k: num(c.omega_c) for k, c in data.items()}
     d["estimate_phase_margin_deg"] = {k: num(c.phase_margin_deg) for k, c in data.items()}
     d["source"] = {"result": str(args.result), "method": est.method}
-    tmp = out.with_name(out.name + ".part")
-    tmp.write_text(json.dumps(d, indent=1))
-    tmp.replace(out)
+    atomic_write_text(out, json.dumps(d, indent=1))
     if args.plot:
         from identification.frf import FrequencyResponseEstimate as FRE
         from identification.plotting import bode_plot

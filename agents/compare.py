@@ -85,6 +85,7 @@ from identification.arx import (
     arx_identify,
     input_omega,
 )
+from identification.atomic import atomic_write_text
 from identification.episode import Episode
 from identification.fit import FitSettings, PilotModelFit, fit_pilot_model
 from identification.fourier import fc_identify
@@ -145,16 +146,6 @@ def _clean_json(obj: Any) -> Any:
     if isinstance(obj, (float, np.floating)):
         return _finite(obj)
     return obj
-
-
-def _write_text(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary name next to ``path``, then rename it (atomic)."""
-    tmp = path.with_name(path.name + ".part")
-    try:
-        tmp.write_text(text)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def _check_orders(orders: Any) -> ArxOrders | None:
@@ -637,8 +628,8 @@ class PilotComparison:
 
         plt.close(fig)
         text = json.dumps(self.to_json_dict(), indent=1, allow_nan=False)
-        _write_text(paths["json"], text + "\n")
-        _write_text(paths["markdown"], self.to_markdown())
+        atomic_write_text(paths["json"], text + "\n")
+        atomic_write_text(paths["markdown"], self.to_markdown())
         return paths
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.study import DENSE_OMEGA, PAPER_TABLE3, TRUE_THETA, StudyResult
+from identification.atomic import atomic_path, atomic_write_text
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
 
 __all__ = ["parameter_table", "significance_tests", "write_report"]
@@ -37,16 +38,9 @@ _STATS = (
 )
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def _save_fig(fig: Any, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".part.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
 
 
 def parameter_table(data: dict[str, NDArray]) -> list[dict[str, Any]]:
@@ -390,7 +384,7 @@ def write_report(
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    _write_text(out / "table3.csv", buf.getvalue())
+    atomic_write_text(out / "table3.csv", buf.getvalue())
     md = [
         "| parameter | true | FC MAE | ARX MAE | paper FC | paper ARX | ARX < FC "
         "| within 2x of paper |"
@@ -432,13 +426,13 @@ def write_report(
             "1 rad/s) hardly constrain the lead, so that MAE measures the bound as much as "
             "the method."
         ]
-    _write_text(out / "table3.md", "\n".join(md) + "\n")
+    atomic_write_text(out / "table3.md", "\n".join(md) + "\n")
     tests = significance_tests(d)
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(tests[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(tests)
-    _write_text(out / "anova.csv", buf.getvalue())
+    atomic_write_text(out / "anova.csv", buf.getvalue())
     files = _figures(result, out)
     if sweep:
         files.update(sweep_figures(sweep, out))
@@ -488,7 +482,7 @@ def write_report(
         "figures": files,
         "complete": True,
     }
-    _write_text(out / "summary.json", json.dumps(summary, indent=1))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
     lines = [
         f"# Monte Carlo study of the seed paper, Sec. V ({int(d['n_runs'])} runs)",
         "",
@@ -566,5 +560,5 @@ def write_report(
         json.dumps(result.stage_seconds, indent=1),
         "```",
     ]
-    _write_text(out / "report.md", "\n".join(lines) + "\n")
+    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
     return summary

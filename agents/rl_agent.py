@@ -73,6 +73,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.limitations import Limitations, PilotInterface, VectorPilotInterface, apply_limitations
 from agents.simulation import record
+from identification.atomic import atomic_path
 from identification.episode import Episode
 from mlid_env.task import TrackingTask
 from mlid_env.vector import RollTrackingVectorEnv
@@ -583,14 +584,10 @@ class Agent:
             raise FileNotFoundError(f"directory {str(path.parent)!r} does not exist")
         buf = io.BytesIO()
         self.model.save(buf)
-        tmp = path.with_name(path.name + ".part")
-        try:
+        with atomic_path(path) as tmp:
             tmp.write_bytes(buf.getvalue())
             with zipfile.ZipFile(tmp, "a", compression=zipfile.ZIP_DEFLATED) as zf:
                 zf.writestr(SETTINGS_MEMBER, json.dumps(self.settings.to_dict(), indent=2))
-            tmp.replace(path)
-        finally:
-            tmp.unlink(missing_ok=True)
         return path
 
     @classmethod

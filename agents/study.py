@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from identification.atomic import atomic_path, atomic_write_text
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters, hc_frf
 from mlid_env.task import TrackingTask
 
@@ -307,10 +308,8 @@ def _settings_key(settings: StudySettings, arx_orders: Sequence[int]) -> str:
 
 
 def _atomic_write_npz(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "wb") as fh:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **{k: np.asarray(v) for k, v in data.items()})
-    tmp.replace(path)
 
 
 def _prepare_dir(out: Path, settings: StudySettings) -> dict[str, Any] | None:
@@ -393,9 +392,7 @@ def run_study(
     t_orders = time.perf_counter() - t0
     key = _settings_key(settings, arx_orders)
     meta = {"settings": settings.to_dict(), "arx_orders": list(arx_orders), "key": key}
-    tmp = out / "study.json.part"
-    tmp.write_text(json.dumps(meta, indent=1))
-    tmp.replace(out / "study.json")
+    atomic_write_text(out / "study.json", json.dumps(meta, indent=1))
 
     chunk_dir = out / "chunks"
     todo = [i for i in range(settings.n_chunks) if not (chunk_dir / f"chunk_{i:05d}.npz").exists()]

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from identification.atomic import atomic_path
 from identification.multisine import Multisine
 
 __all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
@@ -203,8 +204,7 @@ class Episode:
         suffix = _check_suffix(path)
         if not path.parent.exists():
             raise FileNotFoundError(f"directory {str(path.parent)!r} does not exist")
-        tmp = path.with_name(path.name + ".part" + suffix)
-        try:
+        with atomic_path(path) as tmp:
             if suffix == ".csv":
                 self._write_csv(tmp)
             elif suffix == ".npz":
@@ -214,9 +214,6 @@ class Episode:
                 import scipy.io
 
                 scipy.io.savemat(tmp, self._to_arrays(), do_compression=True)
-            tmp.replace(path)
-        finally:
-            tmp.unlink(missing_ok=True)
         return path
 
     def _to_arrays(self) -> dict[str, Any]:

@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from identification.atomic import atomic_write_text
+
 __all__ = ["FrequencyResponseEstimate"]
 
 
@@ -174,11 +176,7 @@ class FrequencyResponseEstimate:
 
     def save_json(self, path: str | Path) -> Path:
         """Write :meth:`to_json_dict` to ``path`` atomically."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_text(json.dumps(self.to_json_dict(), indent=1))
-        tmp.replace(path)
-        return path
+        return atomic_write_text(path, json.dumps(self.to_json_dict(), indent=1))
 
     @classmethod
     def load_json(cls, path: str | Path) -> FrequencyResponseEstimate:

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from identification.atomic import atomic_path
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import PilotModelParameters
 
@@ -122,8 +123,6 @@ def bode_plot(
     ax[0, 0].legend(fontsize=8)
     fig.suptitle(title or f"Bode plot, bands/bars: {confidence:.0%} confidence")
     if path is not None:
-        path = Path(path)
-        tmp = path.with_name(path.stem + ".part.png")
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
     return fig
