@@ -3,11 +3,11 @@
 * :mod:`~agents.pilot_model` -- the multichannel pilot model as a discrete-time controller;
 * :mod:`~agents.remnant` -- the remnant of Eq. (21);
 * :mod:`~agents.simulation` -- flying pilots and the Monte Carlo simulation;
-* :mod:`~agents.rl_agent`, :mod:`~agents.limitations` -- RL pilots (stable-baselines3) and
+* :mod:`~agents.rl.agent`, :mod:`~agents.rl.limitations` -- RL pilots (stable-baselines3) and
   human-like limitations;
-* :mod:`~agents.compare` -- several pilots identified alike and compared side by side;
-* :mod:`~agents.study`, :mod:`~agents.report` -- the paper's Monte Carlo study and report;
-* :mod:`~agents.cli` -- the ``mlid`` command line.
+* :mod:`~mlid.compare` -- several pilots identified alike and compared side by side;
+* :mod:`~mlid.study`, :mod:`~mlid.report` -- the paper's Monte Carlo study and report;
+* :mod:`~mlid.cli` -- the ``mlid`` command line.
 
 RL pieces are imported on use (they pull in torch).
 """

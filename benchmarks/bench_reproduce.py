@@ -1,6 +1,6 @@
 """The whole Monte Carlo study against a plain per-run pipeline.
 
-*study*: :func:`agents.study.run_study` + :func:`agents.report.write_report` for ``--runs``
+*study*: :func:`mlid.study.run_study` + :func:`mlid.report.write_report` for ``--runs``
 runs (default 10,000: simulate, FC, ARX, both fits, statistics, figures), in a fresh
 temporary directory, with the default process pool (one worker per core). Prints wall time,
 stage times and peak memory (this process plus its workers, sampled from ``/proc``).
@@ -66,8 +66,8 @@ class TreeMemory:
 
 
 def study(runs: int) -> tuple[float, dict]:
-    from agents.report import write_report
-    from agents.study import StudySettings, run_study
+    from mlid.report import write_report
+    from mlid.study import StudySettings, run_study
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -98,27 +98,11 @@ __all__ = [
 #: Order-selection criteria of :func:`arx_order_search` (Ljung 1999, Sec. 16.4).
 CRITERIA: tuple[str, ...] = ("fpe", "aic", "mdl")
 
-#: Highest input frequency of Table 2 [rad/s] (target k = 213 on Tm = 81.92 s); used by
-#: :func:`resample_episode` when an episode does not carry its forcing functions.
-PAPER_MAX_INPUT_OMEGA = 213 * 2 * np.pi / 81.92
-
-#: Sample rate [Hz] recommended for the paper's data: Nyquist 31.4 rad/s, about twice the
-#: highest input frequency (16.3 rad/s) and well above the neuromuscular mode (12 rad/s).
-#: At the recorded 100 Hz the ARX noise model ``1/A`` spends its freedom on the remnant's
-#: high-frequency part (Sec. IV.D); with the orders FPE picks there, (8, 8, 8, 40, 37),
-#: 1,000 Monte Carlo runs at r = 0.1 show a bias of ``|H|`` of up to 8 standard deviations,
-#: analytic standard deviations up to 14 % (``Hpe``) and 18 % (``Hpx``) off the sample
-#: values and an RMSE
-#: 2-2.5 times that at 10 Hz.
-RECOMMENDED_RATE = 10.0
-
-#: ``(na, nb_e, nb_x, nk_e, nk_x)`` recommended at :data:`RECOMMENDED_RATE` for the paper's
-#: condition (Table 1 pilot, r = 0.1). Delays 0.3 s and 0.2 s (Table 1: 0.32 s, 0.29 s; the
-#: eight ``B`` coefficients interpolate the fractional rest). With 10,000 Monte Carlo runs
-#: the mean analytic standard deviations of ``|Hpe|`` and ``|Hpx|`` (Eq. 16) are within
-#: 0.955-1.004 and 0.984-1.060 of the sample values at the 24 input frequencies, the bias of
-#: ``|H|`` within 0.66 standard deviations, and the noise-free FRF error 0.22 %.
-RECOMMENDED_ORDERS: tuple[int, int, int, int, int] = (8, 8, 8, 3, 2)
+from identification.paper import (  # noqa: E402  (re-exported; defined with the paper)
+    PAPER_MAX_INPUT_OMEGA,
+    RECOMMENDED_ORDERS,
+    RECOMMENDED_RATE,
+)
 
 #: Memory of one block of regression matrices in the batched fixed-order fit [bytes]: small
 #: enough to stay in cache (measured: 4 MiB blocks fit 1.5-3 times faster than 64 MiB ones).

@@ -2,7 +2,7 @@
 
 An agent is a Stable-Baselines3 model (PPO or SAC) plus the :class:`AgentSettings` that
 define the controller around it: the environment's observation layout and control authority,
-the error history, the human-like :class:`~agents.limitations.Limitations`, and the fixed
+the error history, the human-like :class:`~agents.rl.limitations.Limitations`, and the fixed
 observation normalisation. Both travel in one zip (:meth:`Agent.save`): SB3's own zip with an
 ``mlid_agent.json`` member added, so loading reproduces the exact controller.
 
@@ -53,7 +53,6 @@ agent has motor noise, whose samples are then stored as ``n``.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import dataclasses
 import io
@@ -71,7 +70,12 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 from stable_baselines3.common.vec_env import VecEnv
 
-from agents.limitations import Limitations, PilotInterface, VectorPilotInterface, apply_limitations
+from agents.rl.limitations import (
+    Limitations,
+    PilotInterface,
+    VectorPilotInterface,
+    apply_limitations,
+)
 from agents.simulation import record
 from identification.atomic import atomic_path
 from identification.episode import Episode
@@ -91,28 +95,23 @@ __all__ = [
     "ObservationLayoutError",
     "RollTrackingVecEnv",
     "TrainingResult",
-    "add_agent_arguments",
-    "add_train_arguments",
     "default_hyperparameters",
     "load_agent",
     "resolve_agent_path",
     "rms_error",
-    "run_simulate_agent",
-    "run_train",
     "sb3_kwargs",
     "simulate_agent",
     "train_agent",
 ]
 
-#: Algorithms an agent can be trained with (Stable-Baselines3 class names in lower case).
-from agents.rl_cli import ALGORITHMS, PRETRAINED, add_agent_arguments, add_train_arguments
+from agents.rl import ALGORITHMS, PRETRAINED
 
 #: Name that :func:`resolve_agent_path` maps to the agent shipped with the package.
-#: The shipped agent (PPO; regenerate with ``python -m agents.train_pretrained``).
-PRETRAINED_PATH = Path(__file__).resolve().parent / "data" / "pretrained_ppo.zip"
+#: The shipped agent (PPO; regenerate with ``python -m mlid.shipped.pretrained``).
+PRETRAINED_PATH = Path(__file__).resolve().parents[1] / "data" / "pretrained_ppo.zip"
 #: The shipped agents by name: ``"pretrained"`` (tracks far better than a person) and
 #: ``"humanlike"`` (trained with a 0.15 s observation delay, neuromuscular filter, motor
-#: noise and a control penalty; see :mod:`agents.train_humanlike`).
+#: noise and a control penalty; see :mod:`mlid.shipped.humanlike`).
 SHIPPED_AGENTS: dict[str, Path] = {
     PRETRAINED: PRETRAINED_PATH,
     "humanlike": PRETRAINED_PATH.with_name("humanlike_ppo.zip"),
@@ -271,7 +270,7 @@ class AgentSettings:
     @property
     def obs_names(self) -> tuple[str, ...]:
         """The agent's own observation layout (environment entries, then the error history)."""
-        from agents.limitations import history_names
+        from agents.rl.limitations import history_names
 
         return self.env_obs_names + history_names(self.history_length, self.history_stride)
 
@@ -371,7 +370,7 @@ class RollTrackingVecEnv(VecEnv):
     """A Stable-Baselines3 ``VecEnv`` over the native vector env, with the agent's chain.
 
     The stack is ``RollTrackingVectorEnv`` (``num_envs`` runs in one numpy step) ->
-    :class:`~agents.limitations.VectorPilotInterface` (delay, history, ``Hnm``, noise) ->
+    :class:`~agents.rl.limitations.VectorPilotInterface` (delay, history, ``Hnm``, noise) ->
     this adapter, which normalises observations and shapes rewards (:class:`AgentSettings`),
     converts Gymnasium's ``NEXT_STEP`` autoreset into SB3's same-step one (the first
     observation of the new episode is returned with ``done``, the last one goes to
@@ -665,7 +664,7 @@ class AgentPilot:
 
     Deterministic actions, batched over ``num_envs`` runs (one network call per step for all
     runs), with the agent's limitation chain in its batched numpy form
-    (:class:`~agents.limitations.PilotInterface`, the code the training wrappers use).
+    (:class:`~agents.rl.limitations.PilotInterface`, the code the training wrappers use).
 
     Parameters
     ----------
@@ -1036,69 +1035,3 @@ def train_agent(
     if out_path is not None:
         agent.save(out_path)
     return TrainingResult(agent, out_path, steps, wall, steps / wall if steps else 0.0)
-
-
-# ---------------------------------------------------------------- command line
-def run_train(args: argparse.Namespace) -> int:
-    """``mlid train``: train, save, fly the result once on the paper's forcing, print a summary."""
-    limitations = Limitations(
-        observation_delay=args.delay,
-        omega_nm=args.omega_nm or None,
-        zeta_nm=args.zeta_nm,
-        motor_noise=args.motor_noise,
-        motor_noise_kind=args.motor_noise_kind,
-    )
-    if args.history < 0:
-        raise ValueError(f"--history must be >= 0; got {args.history}")
-    result = train_agent(
-        args.algo,
-        args.timesteps,
-        seed=args.seed,
-        motion_cues=args.motion_cues,
-        error_rate=not args.no_error_rate,
-        history_length=args.history,
-        history_stride=args.history_stride,
-        limitations=limitations,
-        max_control=args.max_control,
-        n_envs=args.n_envs,
-        out=args.out,
-        torch_threads=1,
-    )
-    if not args.quiet:
-        ep = simulate_agent(result.agent, 1, seed=args.seed)
-        s = result.agent.settings
-        print(f"mlid train: {args.algo.upper()}, {result.timesteps} steps, seed {args.seed}")
-        print(f"  observation   {', '.join(s.obs_names)}")
-        print(f"  limitations   {s.limitations}")
-        print(f"  throughput    {result.steps_per_second:.0f} steps/s ({result.wall_time:.1f} s)")
-        print(f"  RMS e         {rms_error(ep):.4f} rad (paper's forcing functions)")
-        print(f"  wrote         {result.path}")
-    return 0
-
-
-def run_simulate_agent(args: argparse.Namespace) -> int:
-    """``mlid simulate --agent A``: uses ``args.agent``, ``runs``, ``seed``, ``out``, and
-    ``run_in`` [s] and ``quiet`` where present (the agent flies the run-in from rest).
-
-    Writes the same Episode files as the pilot model's ``mlid simulate``.
-    """
-    out = Path(args.out)
-    if out.suffix.lower() == ".csv" and args.runs != 1:
-        raise ValueError(
-            f"a .csv file holds one run; asked for --runs {args.runs} (use .npz or .mat)"
-        )
-    t0 = time.perf_counter()
-    ep = simulate_agent(
-        args.agent, args.runs, seed=args.seed, run_in=getattr(args, "run_in", None), out=out
-    )
-    wall = time.perf_counter() - t0
-    if not getattr(args, "quiet", False):
-        st = ep.stacked()
-        rms_u = np.sqrt(np.mean(st.u**2, axis=1))
-        print(f"mlid simulate: {args.runs} run(s) of the RL agent {args.agent}, seed {args.seed}")
-        print(f"  window        {st.n_samples} samples at dt = {st.dt} s ({st.duration:.2f} s)")
-        print(f"  remnant       {ep.metadata['remnant']}")
-        print(f"  RMS e         {rms_error(ep):.4f} rad")
-        print(f"  RMS u         {rms_u.mean():.4f} (mean over runs)")
-        print(f"  wrote         {out} in {wall:.1f} s")
-    return 0

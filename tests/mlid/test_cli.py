@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.cli import main
 from identification import Episode
+from mlid.cli import main
 
 
 def test_simulate_writes_episodes(tmp_path: Path, capsys) -> None:

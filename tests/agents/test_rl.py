@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import zipfile
 
@@ -11,7 +10,21 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from agents.limitations import (
+from agents.rl.agent import (
+    PRETRAINED_PATH,
+    SETTINGS_MEMBER,
+    Agent,
+    AgentFormatError,
+    AgentPilot,
+    AgentSettings,
+    ObservationLayoutError,
+    RollTrackingVecEnv,
+    load_agent,
+    rms_error,
+    simulate_agent,
+    train_agent,
+)
+from agents.rl.limitations import (
     DelayLine,
     HistoryLine,
     Limitations,
@@ -22,23 +35,6 @@ from agents.limitations import (
     SecondOrderLag,
     VectorPilotInterface,
     apply_limitations,
-)
-from agents.rl_agent import (
-    PRETRAINED_PATH,
-    SETTINGS_MEMBER,
-    Agent,
-    AgentFormatError,
-    AgentPilot,
-    AgentSettings,
-    ObservationLayoutError,
-    RollTrackingVecEnv,
-    add_train_arguments,
-    load_agent,
-    rms_error,
-    run_simulate_agent,
-    run_train,
-    simulate_agent,
-    train_agent,
 )
 from agents.simulation import record, simulate_pilot_model
 from identification import Episode, fc_identify
@@ -335,18 +331,3 @@ def test_sb3_adapter_ends_episodes_like_sb3_expects() -> None:
 
 
 # ------------------------------------------------------------------ command line
-def test_cli_pieces(tmp_path) -> None:
-    parser = argparse.ArgumentParser()
-    add_train_arguments(parser)
-    out = tmp_path / "cli.zip"
-    argv = ["--timesteps", "512", "--n-envs", "2", "--delay", "0.1", "--out", str(out)]
-    args = parser.parse_args([*argv, "--quiet"])
-    assert run_train(args) == 0
-    assert load_agent(out).settings.limitations.observation_delay == 0.1
-    ep_path = tmp_path / "one.csv"
-    sim = argparse.Namespace(agent="pretrained", runs=1, seed=0, out=str(ep_path), quiet=True)
-    assert run_simulate_agent(sim) == 0
-    assert Episode.load(ep_path).n_samples == 8192
-    sim.runs = 2
-    with pytest.raises(ValueError, match=r"a \.csv file holds one run"):
-        run_simulate_agent(sim)

@@ -1,4 +1,4 @@
-"""The human-like PPO agent ``agents/data/humanlike_ppo.zip`` (``agents.train_humanlike``).
+"""The human-like PPO agent ``agents/data/humanlike_ppo.zip`` (``mlid.shipped.humanlike``).
 
 Trained with an observation delay, the neuromuscular low pass of Table 1, Eq. 21 motor noise and
 a control-effort penalty, its identification is meaningful: ``Hpe Hc`` crosses over inside the
@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.compare import PilotIdentification, compare_pilots
-from agents.rl_agent import Agent, load_agent, rms_error, simulate_agent
+from agents.rl.agent import Agent, load_agent, rms_error, simulate_agent
+from mlid.compare import PilotIdentification, compare_pilots
 
-PATH = Path(__file__).resolve().parents[1] / "agents" / "data" / "humanlike_ppo.zip"
+PATH = Path(__file__).resolve().parents[2] / "agents" / "data" / "humanlike_ppo.zip"
 #: The pilot model's RMS error (20 runs, r = 0.1, seed 0) [rad].
 PILOT_RMS_E = 0.0705
 #: Band of the input frequencies [rad/s].

@@ -11,16 +11,15 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from agents.compare import (
-    FILES,
-    PilotComparison,
-    add_compare_arguments,
-    compare_pilots,
-    run_compare,
-)
-from agents.rl_agent import Agent, load_agent, simulate_agent
+from agents.rl.agent import Agent, load_agent, simulate_agent
 from agents.simulation import simulate_pilot_model
 from identification import Episode, PilotModelParameters, crossover_of, hc_frf
+from mlid.cli.compare import add_compare_arguments, run_compare
+from mlid.compare import (
+    FILES,
+    PilotComparison,
+    compare_pilots,
+)
 
 #: Table 1 pilot's open loops (continuous, crossover_of): Hpe Hc 2.0695 rad/s, 36.60 deg;
 #: Hpx Hc 1.0598 rad/s.
@@ -144,7 +143,7 @@ def test_failing_pilots_do_not_stop_the_comparison(pilot_runs: Episode) -> None:
     result = compare_pilots([no_motion, mixed, pilot_runs], ["no motion", "mixed", "model"])
     nm, bad, ok = result.pilots
     # No motion feedback: Hpx = 0, and 2 (FC) / 6 (ARX) of the 24 frequencies have
-    # |Hpx| > 2 std (seed 0; seeds 0-14 give at most 42 % in both, see agents.compare).
+    # |Hpx| > 2 std (seed 0; seeds 0-14 give at most 42 % in both, see mlid.compare).
     assert nm.hpx_nonzero is False and nm.failures == {}
     assert np.isnan(nm.crossovers["fit"]["Hpx"].omega_c)  # |Hpx Hc| never reaches 1
     assert bad.status == "failed" and "same forcing functions" in bad.failures["average"]

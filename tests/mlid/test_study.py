@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.cli import main
-from agents.report import write_report
-from agents.study import StudyError, StudySettings, run_study
+from mlid.cli import main
+from mlid.report import write_report
+from mlid.study import StudyError, StudySettings, run_study
 
 # Fixed ARX orders keep these tests fast (no order search); the study itself chooses by FPE.
 ORDERS = (4, 4, 4, 5, 4)

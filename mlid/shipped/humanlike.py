@@ -1,14 +1,14 @@
 """Train a human-like PPO agent whose identification is meaningful (``humanlike_ppo.zip``).
 
-The shipped agent (:mod:`agents.train_pretrained`) tracks 350 times better than a human with a
+The shipped agent (:mod:`mlid.shipped.pretrained`) tracks 350 times better than a human with a
 huge gain, so its ``Hpe Hc`` crosses over far above the forcing band and FC and ARX do not
 agree. This recipe gives the agent the pilot's limitations (observation delay, the
 neuromuscular low pass of Eq. 20, Eq. 21 motor noise as a remnant) and a control-effort
 penalty, so that its loop crosses over inside the band with a positive phase margin.
 
-Run: ``python -m agents.train_humanlike [--timesteps N] [--seed S] [--out PATH] ...``; it
+Run: ``python -m mlid.shipped.humanlike [--timesteps N] [--seed S] [--out PATH] ...``; it
 trains, flies the agent on the paper's forcing functions and prints the RMS error and the
-:func:`agents.compare.compare_pilots` figures beside the pilot model's. The defaults
+:func:`mlid.compare.compare_pilots` figures beside the pilot model's. The defaults
 regenerate the shipped ``humanlike_ppo.zip`` (bit-reproducible on one machine with one torch
 thread; about 2 min of training and 40 s of evaluation on two busy cores).
 
@@ -38,17 +38,17 @@ from typing import Any
 
 import numpy as np
 
-from agents.compare import compare_pilots
-from agents.limitations import Limitations
-from agents.rl_agent import Agent, rms_error, simulate_agent, train_agent
+from agents.rl.agent import Agent, rms_error, simulate_agent, train_agent
+from agents.rl.limitations import Limitations
 from agents.simulation import record, simulate_pilot_model
+from mlid.compare import compare_pilots
 
 #: Where the human-like agent is saved.
 HUMANLIKE_PATH = Path(__file__).resolve().parent / "data" / "humanlike_ppo.zip"
 #: Default limitations (Table 1's neuromuscular system, a visual delay, Eq. 21 remnant).
 DELAY = 0.15
 MOTOR_NOISE = 0.05
-#: Default recipe (arguments of :func:`agents.rl_agent.train_agent`, limitations aside).
+#: Default recipe (arguments of :func:`agents.rl.agent.train_agent`, limitations aside).
 RECIPE: dict[str, Any] = {
     "algo": "ppo",
     "motion_cues": True,

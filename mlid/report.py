@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.study import DENSE_OMEGA, PAPER_TABLE3, TRUE_THETA, StudyResult
 from identification.atomic import atomic_path, atomic_write_text
+from identification.paper import PAPER_TABLE3
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
+from mlid.study import DENSE_OMEGA, TRUE_THETA, StudyResult
 
 __all__ = ["parameter_table", "significance_tests", "write_report"]
 

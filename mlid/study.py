@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.atomic import atomic_path, atomic_write_text
-from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters, hc_frf
+from identification.pilot_model import PilotModelParameters, hc_frf
 from mlid_env.task import TrackingTask
 
 __all__ = ["StudyError", "StudySettings", "process_chunk", "run_study"]
@@ -470,16 +470,4 @@ def _load_chunks(chunk_dir: Path, n_chunks: int) -> tuple[dict[str, NDArray], di
     return data, times
 
 
-PAPER_TABLE3 = {
-    "Kv": (8.98e-2, 5.84e-2),
-    "tau_vl": (2.44, 1.05),
-    "tau_v": (1.38e-2, 8.44e-3),
-    "Km": (2.71e-1, 9.64e-2),
-    "tau_m": (1.38e-2, 8.31e-3),
-    "zeta_nm": (5.87e-2, 2.76e-2),
-    "omega_nm": (6.56e-1, 4.62e-1),
-}
-"""Table 3 of the seed paper: mean absolute error of the fitted parameters (FC, ARX)."""
-
 TRUE_THETA = PilotModelParameters().fit_vector()
-assert tuple(PAPER_TABLE3) == FIT_PARAMETER_NAMES

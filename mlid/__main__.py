@@ -1,0 +1,5 @@
+"""``python -m mlid``: the ``mlid`` command line."""
+
+from mlid.cli import main
+
+raise SystemExit(main())

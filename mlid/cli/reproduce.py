@@ -1,0 +1,67 @@
+"""``mlid reproduce``: the Monte Carlo study of the seed paper (Sec. V) and its report."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from mlid.cli.common import CliError
+
+__all__ = ["run_reproduce"]
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    from mlid.report import write_report
+    from mlid.study import StudyError, StudySettings, run_study
+
+    t0 = time.perf_counter()
+    try:
+        settings = StudySettings(
+            runs=args.runs,
+            seed=args.seed,
+            remnant_ratio=args.remnant_ratio,
+            chunk_size=args.chunk_size,
+        )
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    sweep_values: list[float] = []
+    if args.sweep_remnant:
+        try:
+            sweep_values = [float(v) for v in args.sweep_remnant.split(",") if v.strip()]
+        except ValueError:
+            raise CliError(
+                f"--sweep-remnant expects comma-separated numbers; got {args.sweep_remnant!r}"
+            ) from None
+        bad = [v for v in sweep_values if not 0 < v <= 0.9]
+        if bad:
+            raise CliError(f"--sweep-remnant values must be in (0, 0.9]; got {bad}")
+    out = Path(args.out)
+    try:
+        result = run_study(settings, out, progress=not args.quiet)
+        # The main report first: a failing sweep must not lose it.
+        summary = write_report(result, out, extra_times={"total": time.perf_counter() - t0})
+        sweep = []
+        for r in sweep_values:
+            # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
+            # reachable for any r < 1; see README.
+            s_r = StudySettings(
+                runs=args.sweep_runs,
+                seed=args.seed,
+                remnant_ratio=r,
+                remnant_definition="contribution",
+                chunk_size=args.chunk_size,
+                arx_orders=result.arx_orders,
+            )
+            sweep.append((r, run_study(s_r, out / "sweep" / f"r{r:g}", progress=not args.quiet)))
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    if sweep:
+        summary = write_report(
+            result, out, sweep=sweep, extra_times={"total": time.perf_counter() - t0}
+        )
+    if not args.quiet:
+        print(f"mlid reproduce: {summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
+        print(f"  Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+        print(f"  report: {out / 'report.md'}")
+    return 0
