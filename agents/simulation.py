@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from agents.pilot_model import PilotModelPilot
 from agents.remnant import remnant_filter, unit_remnant
 from identification.episode import SIGNALS, Episode
+from identification.errors import InputError
 from identification.multisine import Multisine
 from identification.pilot_model import PilotModelParameters
 from mlid_env.task import TrackingTask
@@ -58,7 +59,7 @@ EXPECTED_REACH = 0.36
 NOISE_SETTLE = 20.0
 
 
-class RemnantRatioError(ValueError):
+class RemnantRatioError(InputError):
     """The requested remnant power ratio cannot be reached in this loop."""
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.atomic import atomic_path
+from identification.errors import InputError
 from identification.multisine import Multisine
 
 __all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
@@ -49,7 +50,7 @@ SIGNALS: tuple[str, ...] = ("ft", "fd", "e", "u", "x")
 _SUFFIXES = (".npz", ".csv", ".mat")
 
 
-class EpisodeFormatError(ValueError):
+class EpisodeFormatError(InputError):
     """A recorded-episode file or array set does not have the expected content."""
 
 

@@ -150,6 +150,7 @@ from scipy.interpolate import CubicSpline
 from scipy.special import exp1, expi
 
 from identification.episode import Episode
+from identification.errors import InputError
 from identification.frf import FrequencyResponseEstimate
 from identification.multisine import Multisine
 from identification.pilot_model import KC_DEFAULT, hc_frf
@@ -218,7 +219,7 @@ _ASYMPTOTIC_X = 40.0
 
 
 # ---------------------------------------------------------------------------------------- errors
-class FourierIdentificationError(ValueError):
+class FourierIdentificationError(InputError):
     """Input the Fourier-coefficient method cannot identify from."""
 
 

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.atomic import atomic_path, atomic_write_text
+from identification.errors import InputError
 from identification.pilot_model import PilotModelParameters, hc_frf
 from mlid_env.task import TrackingTask
 
@@ -55,7 +56,7 @@ DENSE_OMEGA = np.logspace(np.log10(0.2), np.log10(25.0), 240)
 STUDY_TASK = TrackingTask(motion_cues=True, max_control=10.0)
 
 
-class StudyError(ValueError):
+class StudyError(InputError):
     """A study cannot start or resume with the given settings or directory."""
 
 

@@ -79,6 +79,7 @@ from agents.rl.limitations import (
 from agents.simulation import record
 from identification.atomic import atomic_path
 from identification.episode import Episode
+from identification.errors import InputError
 from mlid_env.task import TrackingTask
 from mlid_env.vector import RollTrackingVectorEnv
 
@@ -132,11 +133,11 @@ _FORMAT_VERSION = 1
 _ACTIVATIONS = ("tanh", "relu")
 
 
-class AgentFormatError(ValueError):
+class AgentFormatError(InputError):
     """An agent file is unreadable, corrupted or not an mlid agent."""
 
 
-class ObservationLayoutError(ValueError):
+class ObservationLayoutError(InputError):
     """An agent was given an environment whose observations it was not trained on."""
 
 

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from identification.errors import MlidError
+
 __all__ = ["CliError", "finite_float", "nonneg_float", "out_path", "positive_int"]
 
 
-class CliError(Exception):
+class CliError(MlidError):
     """A user error reported as ``mlid: error: ...`` with exit status 2."""
 
 
