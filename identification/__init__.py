@@ -7,7 +7,11 @@ neither :mod:`mlid_env` nor :mod:`agents`. One module per concept:
 * :mod:`~identification.multisine` -- forcing-function definitions;
 * :mod:`~identification.pilot_model` -- pilot-model parameters and analytic FRFs;
 * :mod:`~identification.frf` -- the FRF estimate result object;
-* :mod:`~identification.fourier` -- the Fourier-coefficient method (Sec. III);
+* :mod:`~identification.fourier` -- the Fourier-coefficient method (Sec. III), with
+  :mod:`~identification.input_lines` (the input frequencies of a window),
+  :mod:`~identification.fourier_interpolation` (Eq. 2's interpolation),
+  :mod:`~identification.fourier_uncertainty` (SNR, bias and variance, Eqs. 4-11) and
+  :mod:`~identification.fourier_errors` (its exceptions);
 * :mod:`~identification.arx` -- MISO ARX and prediction-error models (Sec. IV);
 * :mod:`~identification.fit` -- pilot-model parameter estimation, CRLB (Appendix);
 * :mod:`~identification.metrics` -- RMSE, WMSE, SMV, coherence, VAF, crossover;
