@@ -22,7 +22,9 @@ File formats (chosen by suffix):
 
 * ``.npz`` -- arrays ``t``, ``ft``, ``fd``, ``e``, ``u``, ``x`` (and ``n``), scalar ``dt`` and,
   when known, the forcing-function definitions as ``target_k``, ``target_amplitude``,
-  ``target_phase``, ``target_period`` (same for ``disturbance_``).
+  ``target_phase`` (optional) and ``target_period`` [s] (same for ``disturbance_``), and the
+  provenance as the JSON text ``metadata_json``. A file that defines a forcing function must
+  give its period: there is no default (a recording's period is its own).
 * ``.mat`` -- MATLAB file with the same variable names (``scipy.io``).
 * ``.csv`` -- one run, header ``t,ft,fd,e,u,x[,n]``; ``dt`` from the ``t`` column.
 """
@@ -40,7 +42,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.atomic import atomic_path
+from identification.checks import as_signal, check_dt, check_same_shape
 from identification.errors import InputError
+from identification.jsonio import dumps
 from identification.multisine import Multisine
 
 __all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
@@ -55,20 +59,8 @@ class EpisodeFormatError(InputError):
 
 
 def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise EpisodeFormatError(
-            f"signal {name!r} must be numeric; got {type(value).__name__}"
-        ) from exc
-    if arr.ndim not in (1, 2):
-        raise EpisodeFormatError(
-            f"signal {name!r} must have shape (samples,) or (runs, samples); got {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise EpisodeFormatError(f"signal {name!r} contains {bad} NaN or infinite values")
-    return arr
+    """``value`` checked by :func:`~identification.checks.as_signal`, errors as this module's."""
+    return as_signal(name, value, min_samples=2, error=EpisodeFormatError)
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,15 +99,10 @@ class Episode:
         t = _signal("t", self.t)
         if t.ndim != 1:
             raise EpisodeFormatError(f"t must have shape (samples,); got {t.shape}")
-        if isinstance(self.dt, bool) or not isinstance(
-            self.dt, (int, float, np.floating, np.ndarray)
-        ):
-            raise EpisodeFormatError(f"dt must be a number of seconds; got {self.dt!r}")
-        dt = float(self.dt)
-        if not np.isfinite(dt) or dt <= 0:
-            raise EpisodeFormatError(f"dt must be positive [s]; got {dt}")
-        if t.size < 2:
-            raise EpisodeFormatError(f"an episode needs at least 2 samples; got {t.size}")
+        dt_in = self.dt
+        if isinstance(dt_in, np.ndarray) and dt_in.ndim == 0:
+            dt_in = dt_in.item()  # a scalar read from a file
+        dt = check_dt(dt_in, error=EpisodeFormatError)
         if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9 * max(1.0, abs(t[-1]))):
             raise EpisodeFormatError(
                 f"t must be uniformly spaced by dt={dt} s; got steps between "
@@ -123,10 +110,7 @@ class Episode:
             )
         names = (*SIGNALS, "n") if self.n is not None else SIGNALS
         arrays = {name: _signal(name, getattr(self, name)) for name in names}
-        shapes = {name: a.shape for name, a in arrays.items()}
-        if len(set(shapes.values())) != 1:
-            raise EpisodeFormatError(f"signals must all have the same shape; got {shapes}")
-        shape = next(iter(shapes.values()))
+        shape = check_same_shape(arrays, error=EpisodeFormatError)
         if shape[-1] != t.size:
             raise EpisodeFormatError(
                 f"signals have {shape[-1]} samples but t has {t.size}; they must match"
@@ -199,7 +183,25 @@ class Episode:
         """Write the episode; the format follows the suffix (``.npz``, ``.mat`` or ``.csv``).
 
         The file is written to a temporary name and renamed, so an interrupted write never
-        leaves a truncated file under ``path``.
+        leaves a truncated file under ``path``. The metadata go in as strict JSON (NaN and
+        infinity as ``null``).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination; its directory must exist. ``.csv`` holds one run only.
+
+        Returns
+        -------
+        Path
+            ``path``.
+
+        Raises
+        ------
+        EpisodeFormatError
+            For an unknown suffix, or several runs to a ``.csv`` file.
+        FileNotFoundError
+            If the directory does not exist.
         """
         path = Path(path)
         suffix = _check_suffix(path)
@@ -226,7 +228,7 @@ class Episode:
                 arrays[f"{name}_amplitude"] = ms.amplitude
                 arrays[f"{name}_phase"] = ms.phase
                 arrays[f"{name}_period"] = np.float64(ms.period)
-        arrays["metadata_json"] = np.array(json.dumps(self.metadata, default=str))
+        arrays["metadata_json"] = np.array(dumps(self.metadata, indent=None))
         return arrays
 
     def _write_csv(self, path: Path) -> None:
@@ -246,12 +248,23 @@ class Episode:
     def load(cls, path: str | Path) -> Episode:
         """Read an episode written by :meth:`save`, ``mlid simulate`` or by hand.
 
+        Parameters
+        ----------
+        path : str or Path
+            A ``.npz``, ``.mat`` or ``.csv`` file in the formats of the module docstring.
+
+        Returns
+        -------
+        Episode
+
         Raises
         ------
         FileNotFoundError
             If ``path`` does not exist.
         EpisodeFormatError
-            For an unknown suffix, a missing signal or inconsistent arrays.
+            For an unknown suffix, a missing signal or inconsistent arrays, a forcing-function
+            definition without its period, or metadata that are not JSON text of an object;
+            the message names the file and the key.
         """
         path = Path(path)
         suffix = _check_suffix(path)
@@ -279,8 +292,25 @@ class Episode:
     def from_arrays(cls, data: dict[str, Any], source: str = "arrays") -> Episode:
         """Build an episode from a mapping of arrays named as in the file formats.
 
-        ``t`` may be missing if ``dt`` is given (then ``t = dt * arange(samples)``) and ``dt``
-        may be missing if ``t`` is given.
+        Parameters
+        ----------
+        data : dict
+            Arrays by the names of the module docstring. ``t`` may be missing if ``dt`` [s]
+            is given (then ``t = dt * arange(samples)``) and ``dt`` may be missing if ``t``
+            [s] is given.
+        source : str
+            What the arrays came from (a file name), for messages.
+
+        Returns
+        -------
+        Episode
+
+        Raises
+        ------
+        EpisodeFormatError
+            For missing or non-numeric signals, no timing, a forcing-function definition
+            without its period, or unreadable ``metadata_json``; the message names ``source``
+            and the key.
         """
         missing = [s for s in SIGNALS if s not in data]
         if missing:
@@ -288,20 +318,25 @@ class Episode:
                 f"{source} lacks the signal(s) {missing}; expected {list(SIGNALS)} "
                 f"(and t or dt); found {sorted(data)}"
             )
-        arrays = {s: np.asarray(data[s], dtype=float) for s in SIGNALS}
-        n = np.asarray(data["n"], dtype=float) if "n" in data else None
+        arrays = {s: _numeric(data, s, source) for s in SIGNALS}
+        n = _numeric(data, "n", source) if "n" in data else None
         # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.
         samples = arrays["u"].shape[-1] if arrays["u"].ndim else 0
         if "dt" in data:
-            dt = float(np.asarray(data["dt"]).reshape(()))
+            dt_arr = _numeric(data, "dt", source)
+            if dt_arr.size != 1:
+                raise EpisodeFormatError(
+                    f"{source}: dt must be one number of seconds; got shape {dt_arr.shape}"
+                )
+            dt = float(dt_arr.reshape(()))
         elif "t" in data:
-            t_arr = np.asarray(data["t"], dtype=float).ravel()
+            t_arr = _numeric(data, "t", source).ravel()
             if t_arr.size < 2:
                 raise EpisodeFormatError(f"{source}: t needs at least 2 samples")
             dt = float(np.mean(np.diff(t_arr)))
         else:
             raise EpisodeFormatError(f"{source} has neither t nor dt; one is needed for timing")
-        t = np.asarray(data["t"], dtype=float).ravel() if "t" in data else dt * np.arange(samples)
+        t = _numeric(data, "t", source).ravel() if "t" in data else dt * np.arange(samples)
         u_shape = arrays["u"].shape
         if len(u_shape) == 2 and u_shape[0] > u_shape[1]:
             warnings.warn(
@@ -313,12 +348,7 @@ class Episode:
             )
         target = _read_multisine(data, "target", source)
         disturbance = _read_multisine(data, "disturbance", source)
-        metadata: dict[str, Any] = {}
-        if "metadata_json" in data:
-            try:
-                metadata = json.loads(str(np.asarray(data["metadata_json"]).reshape(())))
-            except (ValueError, TypeError):
-                metadata = {}
+        metadata = _read_metadata(data, source)
         return cls(
             t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays
         )
@@ -361,18 +391,63 @@ def _check_suffix(path: Path) -> str:
     return suffix
 
 
+def _numeric(data: dict[str, Any], key: str, source: str) -> NDArray[np.float64]:
+    """``data[key]`` as a float array; a non-numeric entry names ``source`` and ``key``."""
+    try:
+        return np.asarray(data[key], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise EpisodeFormatError(
+            f"{source}: {key!r} must be numeric; got {type(data[key]).__name__}"
+        ) from exc
+
+
 def _read_multisine(data: dict[str, Any], name: str, source: str) -> Multisine | None:
+    """The ``name`` (target, disturbance) forcing function defined in ``data``, if any."""
     keys = [f"{name}_{p}" for p in ("k", "amplitude", "phase", "period")]
     if not any(k in data for k in keys):
         return None
+    missing = [k for k in (keys[0], keys[1], keys[3]) if k not in data]
+    if missing:
+        raise EpisodeFormatError(
+            f"{source} defines the {name} forcing function but lacks {missing}; expected "
+            f"{keys[0]}, {keys[1]}, {keys[3]} [s] (and optionally {keys[2]} [rad]). The period "
+            f"has no default: give the recording's own"
+        )
     try:
+        period = _numeric(data, keys[3], source)
+        if period.size != 1:
+            raise EpisodeFormatError(
+                f"{source}: {keys[3]} must be one number of seconds; got shape {period.shape}"
+            )
         return Multisine(
             np.atleast_1d(data[keys[0]]),
             np.atleast_1d(data[keys[1]]),
             np.atleast_1d(data[keys[2]]) if keys[2] in data else None,
-            float(np.asarray(data.get(keys[3], 81.92)).reshape(())),
+            float(period.reshape(())),
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, EpisodeFormatError):
+            raise
         raise EpisodeFormatError(
             f"{source}: bad {name} forcing-function definition: {exc}"
         ) from exc
+
+
+def _read_metadata(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """The provenance stored as JSON text under ``metadata_json`` ({} when there is none)."""
+    if "metadata_json" not in data:
+        return {}
+    raw = np.asarray(data["metadata_json"])
+    try:
+        metadata = json.loads(str(raw.reshape(())))
+    except (ValueError, TypeError) as exc:
+        raise EpisodeFormatError(
+            f"{source}: 'metadata_json' is not readable JSON text ({exc}); expected the JSON "
+            f"object that Episode.save writes. Remove the key or repair it"
+        ) from exc
+    if not isinstance(metadata, dict):
+        raise EpisodeFormatError(
+            f"{source}: 'metadata_json' holds a JSON {type(metadata).__name__}; expected an "
+            f"object (a dict of provenance)"
+        )
+    return metadata

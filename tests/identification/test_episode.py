@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -108,3 +109,81 @@ def test_transposed_looking_arrays_warn() -> None:
     sig = {k: np.zeros((50, 4)) for k in ("ft", "fd", "e", "u", "x")}
     with pytest.warns(UserWarning, match=r"read as \(runs, samples\)"):
         Episode.from_arrays({**sig, "dt": 0.01})
+
+
+# ------------------------------------------------------------- what a file must say itself
+def _arrays_of(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+@pytest.mark.parametrize("name", ["target", "disturbance"])
+def test_forcing_definition_without_period_names_file_and_key(tmp_path: Path, name: str) -> None:
+    # A recording's period is its own: no default may stand in for a missing one.
+    path = _episode().save(tmp_path / "ep.npz")
+    arrays = _arrays_of(path)
+    del arrays[f"{name}_period"]
+    bad = tmp_path / "no_period.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(EpisodeFormatError, match=rf"no_period\.npz .*lacks \['{name}_period'\]"):
+        Episode.load(bad)
+
+
+def test_mat_forcing_definition_without_period(tmp_path: Path) -> None:
+    import scipy.io
+
+    t = 0.01 * np.arange(10)
+    data = {k: np.ones(10) * i for i, k in enumerate("ft fd e u x".split())} | {"t": t}
+    scipy.io.savemat(tmp_path / "h.mat", data | {"target_k": [1, 2], "target_amplitude": [1, 1]})
+    with pytest.raises(EpisodeFormatError, match=r"h\.mat .*lacks \['target_period'\]"):
+        Episode.load(tmp_path / "h.mat")
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("{'pilot': 'test'", r"'metadata_json' is not readable JSON"),
+        ("[1, 2]", r"'metadata_json' holds a JSON list; expected an object"),
+    ],
+)
+def test_unreadable_metadata_names_file_and_key(tmp_path: Path, text: str, match: str) -> None:
+    arrays = _arrays_of(_episode().save(tmp_path / "ep.npz"))
+    arrays["metadata_json"] = np.array(text)
+    bad = tmp_path / "meta.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(EpisodeFormatError, match=rf"meta\.npz: {match}"):
+        Episode.load(bad)
+
+
+def test_metadata_are_strict_json(tmp_path: Path) -> None:
+    ep = _episode()
+    meta = {"remnant_ratio": float("nan"), "seed": [0, 1], "path": Path("a/b")}
+    path = Episode(**{**ep.signals(), "t": ep.t, "dt": ep.dt, "metadata": meta}).save(
+        tmp_path / "ep.npz"
+    )
+    text = str(_arrays_of(path)["metadata_json"])
+
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"non-strict JSON constant {constant}")
+
+    # NaN goes in as null (a strict parser accepts the text), paths as strings.
+    assert json.loads(text, parse_constant=refuse) == {
+        "remnant_ratio": None,
+        "seed": [0, 1],
+        "path": "a/b",
+    }
+    assert Episode.load(path).metadata["remnant_ratio"] is None
+
+
+def test_non_numeric_signal_in_a_file_names_it(tmp_path: Path) -> None:
+    np.savez(
+        tmp_path / "s.npz",
+        ft=np.array(["a", "b"]),
+        fd=np.ones(2),
+        e=np.ones(2),
+        u=np.ones(2),
+        x=np.ones(2),
+        dt=0.01,
+    )
+    with pytest.raises(EpisodeFormatError, match=r"s\.npz: 'ft' must be numeric"):
+        Episode.load(tmp_path / "s.npz")
