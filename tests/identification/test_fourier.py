@@ -535,7 +535,7 @@ def test_bad_settings() -> None:
         fc_identify(ep, epsilon=0)
     with pytest.raises(ValueError, match=r"neighbours must be a positive integer; got 0"):
         fc_identify(ep, neighbours=0)
-    one = Multisine([6], [0.05])
+    one = Multisine([6], [0.05], period=N * DT)
     single = _episode(ft=one(T))
     with pytest.raises(ForcingFrequencyError, match=r"needs at least 2 target frequencies; got 1"):
         fc_identify(single)
