@@ -30,49 +30,46 @@ __all__ = [
 #: Measurement time of the paper [s]; base frequency 2 pi / 81.92 = 0.0767 rad/s.
 TM_PAPER = 81.92
 
-#: Disturbance forcing function ``fd`` of Table 2 (k1, A1 [control unit]), zero phases.
-PAPER_DISTURBANCE = Multisine(
-    k=[5, 8, 11, 17, 28, 46, 59, 82, 106, 137, 178, 211],
-    amplitude=[
-        0.0020,
-        0.0046,
-        0.0074,
-        0.0125,
-        0.0184,
-        0.0235,
-        0.0264,
-        0.0316,
-        0.0382,
-        0.0489,
-        0.0669,
-        0.0848,
-    ],
-    period=TM_PAPER,
+# Table 2 of the seed paper, one row per sinusoid: the disturbance's k1 and A1 [control unit],
+# the target's k2 and A2 [rad].
+# fmt: off
+_TABLE_2 = (
+    (5,   0.0020,   6, 0.0568),
+    (8,   0.0046,   9, 0.0495),
+    (11,  0.0074,  13, 0.0397),
+    (17,  0.0125,  19, 0.0278),
+    (28,  0.0184,  29, 0.0162),
+    (46,  0.0235,  47, 0.0078),
+    (59,  0.0264,  61, 0.0052),
+    (82,  0.0316,  83, 0.0034),
+    (106, 0.0382, 107, 0.0024),
+    (137, 0.0489, 139, 0.0019),
+    (178, 0.0669, 179, 0.0015),
+    (211, 0.0848, 213, 0.0014),
 )
+# fmt: on
+_K1, _A1, _K2, _A2 = (list(column) for column in zip(*_TABLE_2, strict=True))
+
+#: Disturbance forcing function ``fd`` of Table 2 (k1, A1 [control unit]), zero phases.
+PAPER_DISTURBANCE = Multisine(k=_K1, amplitude=_A1, period=TM_PAPER)
 
 #: Target forcing function ``ft`` of Table 2 (k2, A2 [rad]), zero phases.
-PAPER_TARGET = Multisine(
-    k=[6, 9, 13, 19, 29, 47, 61, 83, 107, 139, 179, 213],
-    amplitude=[
-        0.0568,
-        0.0495,
-        0.0397,
-        0.0278,
-        0.0162,
-        0.0078,
-        0.0052,
-        0.0034,
-        0.0024,
-        0.0019,
-        0.0015,
-        0.0014,
-    ],
-    period=TM_PAPER,
-)
+PAPER_TARGET = Multisine(k=_K2, amplitude=_A2, period=TM_PAPER)
 
 
 def shaping_filter_gain(omega: ArrayLike) -> NDArray[np.float64]:
-    """Magnitude of the shaping filter ``Hf = (s+10)^2 / (s+1.25)^2`` of Eq. (22)."""
+    """Magnitude of the shaping filter ``Hf = (s+10)^2 / (s+1.25)^2`` of Eq. (22).
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray
+        ``|Hf(j omega)|`` [-].
+    """
     w2 = np.asarray(omega, dtype=float) ** 2
     return (w2 + 100.0) / (w2 + 1.5625)
 
@@ -99,7 +96,7 @@ def shaped_multisine(
     inverse_plant : bool
         Multiply by ``1 / |Hc| = omega^2 / Kc``, as for a disturbance at the plant input.
     Kc : float
-        Plant gain used by the inverse-plant prefilter.
+        Plant gain used by the inverse-plant prefilter [rad/s^2 per control unit].
     phase : array_like, optional
         Phases [rad]; zeros by default.
     """
@@ -113,5 +110,13 @@ def shaped_multisine(
 
 
 def random_phases(ms: Multisine, rng: np.random.Generator) -> Multisine:
-    """A copy of ``ms`` with phases drawn uniformly in [0, 2 pi) from ``rng``."""
+    """A copy of ``ms`` with phases drawn uniformly in [0, 2 pi) from ``rng``.
+
+    Parameters
+    ----------
+    ms : Multisine
+        The multisine whose frequencies and amplitudes are kept.
+    rng : numpy.random.Generator
+        Source of the phases [rad].
+    """
     return ms.with_phase(rng.uniform(0.0, 2.0 * np.pi, size=len(ms)))

@@ -18,7 +18,23 @@ __all__ = ["RollTrackingEnv", "check_action"]
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """Convert an action to float64 of ``shape``; raise a clear error for bad input."""
+    """Convert an action to float64 of ``shape``; raise a clear error for bad input.
+
+    Parameters
+    ----------
+    action : array_like
+        Normalised control(s) ``a`` [-] (the env clips them to [-1, 1] later).
+    shape : tuple of int
+        The expected shape: ``(1,)`` for the single env, ``(num_envs, 1)`` for the vector env.
+        An array of the same size is reshaped.
+
+    Raises
+    ------
+    TypeError
+        If ``action`` is not numeric.
+    ValueError
+        If its size does not fit ``shape`` or an entry is NaN or infinite.
+    """
     try:
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -40,13 +56,14 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
 
     ## Description
 
-    The multiloop manual-control task of Fig. 1 of the seed paper (Zaal et al., "Modeling
-    Human Multichannel Perception and Control Using Linear Time-Invariant Models"): the pilot
-    sees only the tracking error ``e = ft - x`` on a compensatory display and controls the
-    roll dynamics ``Hc = Kc / s^2`` (``Kc = 4``) with the control signal ``u``, while a
-    disturbance ``fd`` enters at the plant input. The target ``ft`` and disturbance ``fd`` are
-    the multisines of Table 2 (see :mod:`mlid_env.forcing`). The plant is discretised exactly
-    with a zero-order hold at ``dt = 0.01 s``; ``u + fd`` is held over each sample.
+    The multiloop manual-control task of Fig. 1 of the seed paper (Nieuwenhuizen et al.,
+    "Modeling Human Multichannel Perception and Control Using Linear Time-Invariant Models",
+    2008): the pilot sees only the tracking error ``e = ft - x`` on a compensatory display
+    and controls the roll dynamics ``Hc = Kc / s^2`` (``Kc = 4``) with the control signal
+    ``u``, while a disturbance ``fd`` enters at the plant input. The target ``ft`` and
+    disturbance ``fd`` are the multisines of Table 2 (see :mod:`mlid_env.forcing`). The plant
+    is discretised exactly with a zero-order hold at ``dt = 0.01 s`` (:mod:`mlid_env.plant`);
+    ``u + fd`` is held over each sample.
 
     ## Action Space
 
@@ -136,6 +153,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._x = 0.0
         self._p = 0.0
         self._acc = 0.0
+        self._plant = task.plant()
         self._ft: list[float] = []
         self._fd: list[float] = []
         self._ft_rate: list[float] = []
@@ -144,6 +162,23 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        """Start an episode from rest (see Starting State).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds ``self.np_random`` (the random phases with ``random_phases=True``).
+        options : dict, optional
+            Overrides for this episode only: ``target``, ``disturbance`` (Multisine),
+            ``run_in``, ``measurement_time`` [s], ``random_phases`` (bool).
+
+        Returns
+        -------
+        observation : ndarray
+            The first observation (see Observation Space).
+        info : dict
+            ``t`` [s] and the episode's ``target`` and ``disturbance``.
+        """
         super().reset(seed=seed)
         task = self.task.with_options(options)
         if task.random_phases:
@@ -159,12 +194,24 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._ft_rate = task.target.derivative(t).tolist() if task.error_rate else []
         self._k = 0
         self._x = self._p = self._acc = 0.0
-        self._b_x, self._b_p = task.zoh_coefficients()
+        self._plant = task.plant()
         return self._obs(), {"t": 0.0, "target": task.target, "disturbance": task.disturbance}
 
     def step(
         self, action: Any
     ) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
+        """Apply one action over one sample ``dt``.
+
+        Parameters
+        ----------
+        action : array_like, shape (1,)
+            Normalised control ``a`` [-]; clipped to [-1, 1], ``u = max_control * a``.
+
+        Returns
+        -------
+        observation, reward, terminated, truncated, info
+            See Observation Space, Rewards [rad^2] and Episode End.
+        """
         task = self._episode_task
         k = self._k
         if k >= task.total_steps or not self._ft:
@@ -175,10 +222,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         u = task.max_control * min(max(float(a[0]), -1.0), 1.0)
         ft, fd, x = self._ft[k], self._fd[k], self._x
         e = ft - x
-        w = u + fd
-        self._x = x + task.dt * self._p + self._b_x * w
-        self._p = self._p + self._b_p * w
-        self._acc = task.Kc * w
+        self._x, self._p, self._acc = self._plant.step(x, self._p, u + fd)
         self._k = k + 1
         obs = self._obs()
         e_next = obs[0]
@@ -195,6 +239,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         return obs, float(reward), False, self._k >= task.total_steps, info
 
     def render(self) -> NDArray[np.uint8] | None:
+        """The compensatory display (``render_mode="rgb_array"``), else ``None``."""
         if self.render_mode != "rgb_array":
             return None
         e = self._ft[self._k] - self._x if self._ft else 0.0

@@ -3,14 +3,9 @@
 :class:`TrackingTask` holds everything that defines a run (plant, sample time, forcing
 functions, run-in and measurement lengths, observation layout) and validates it once, so that
 :class:`~mlid_env.roll_tracking.RollTrackingEnv` and
-:class:`~mlid_env.vector.RollTrackingVectorEnv` fly exactly the same loop.
-
-Plant discretisation (zero-order hold, exact): with state ``(x, p)`` (roll angle [rad] and
-roll rate [rad/s]) and input ``w = u + fd`` held over one sample ``dt``,
-
-.. math::
-
-    x_{k+1} = x_k + dt\\, p_k + K_c \\tfrac{dt^2}{2} w_k, \\qquad p_{k+1} = p_k + K_c\\, dt\\, w_k .
+:class:`~mlid_env.vector.RollTrackingVectorEnv` fly exactly the same loop;
+:meth:`TrackingTask.plant` is the plant both step (:class:`~mlid_env.plant.DoubleIntegrator`,
+the exact zero-order-hold discretisation of ``Hc = Kc / s^2``).
 """
 
 from __future__ import annotations
@@ -25,6 +20,7 @@ from numpy.typing import NDArray
 from identification.multisine import Multisine
 from identification.pilot_model import KC_DEFAULT
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
+from mlid_env.plant import DoubleIntegrator
 
 __all__ = ["RESET_OPTIONS", "TrackingTask"]
 
@@ -177,16 +173,23 @@ class TrackingTask:
             names += ["roll_rate", "roll_acceleration"]
         return tuple(names)
 
-    def zoh_coefficients(self) -> tuple[float, float]:
-        """``(Kc dt^2 / 2, Kc dt)``: the exact ZOH input gains of the double integrator."""
-        return self.Kc * self.dt**2 / 2.0, self.Kc * self.dt
+    def plant(self) -> DoubleIntegrator:
+        """The plant ``Hc = Kc / s^2`` discretised with a zero-order hold at ``dt``."""
+        return DoubleIntegrator(self.Kc, self.dt)
 
     def time(self) -> NDArray[np.float64]:
         """Sample times of one episode [s], shape (total_steps + 1,), including the final state."""
         return self.dt * np.arange(self.total_steps + 1)
 
     def with_options(self, options: dict[str, Any] | None) -> TrackingTask:
-        """A copy with the ``reset(options=...)`` overrides applied and checked."""
+        """A copy with the ``reset(options=...)`` overrides applied and checked.
+
+        Parameters
+        ----------
+        options : dict or None
+            Keys of :data:`RESET_OPTIONS` (``target``, ``disturbance``, ``run_in`` [s],
+            ``measurement_time`` [s], ``random_phases``); ``None`` or empty for none.
+        """
         if not options:
             return self
         if not isinstance(options, dict):

@@ -34,6 +34,15 @@ class RollTrackingVectorEnv(VectorEnv):
     once per reset, so stepping costs a handful of array operations on ``(num_envs,)``.
     With ``random_phases=True`` every sub-environment draws its own phases and the forcing
     functions are evaluated per step.
+
+    Parameters
+    ----------
+    num_envs : int
+        Runs stepped together, >= 1.
+    task : TrackingTask, optional
+        The condition; or give its arguments as keywords (as ``gymnasium.make_vec`` does).
+    **task_kwargs
+        :class:`~mlid_env.task.TrackingTask` arguments (``None`` values are dropped).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -72,6 +81,7 @@ class RollTrackingVectorEnv(VectorEnv):
         self._x = np.zeros(b)
         self._p = np.zeros(b)
         self._acc = np.zeros(b)
+        self._plant = task.plant()
         self._phases: tuple[NDArray, NDArray] | None = None
         self._ft_table: NDArray | None = None
         self._fd_table: NDArray | None = None
@@ -81,6 +91,23 @@ class RollTrackingVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        """Start all runs from rest.
+
+        Parameters
+        ----------
+        seed : int or list of int, optional
+            Seeds ``self.np_random`` (the first entry of a list; one generator draws the
+            phases of every run).
+        options : dict, optional
+            Episode overrides, as :meth:`RollTrackingEnv.reset
+            <mlid_env.roll_tracking.RollTrackingEnv.reset>` takes them.
+
+        Returns
+        -------
+        observations : ndarray, shape (num_envs, n_obs)
+        info : dict
+            Empty.
+        """
         super().reset(seed=seed if not isinstance(seed, list) else seed[0])
         task = self.task.with_options(options)
         self._episode_task = task
@@ -92,7 +119,7 @@ class RollTrackingVectorEnv(VectorEnv):
             self._ft_table = task.target(t)
             self._fd_table = task.disturbance(t)
             self._ftr_table = task.target.derivative(t) if task.error_rate else None
-        self._b_x, self._b_p = task.zoh_coefficients()
+        self._plant = task.plant()
         self._start()
         return self._obs(*self._forcing(0)), {}
 
@@ -115,6 +142,18 @@ class RollTrackingVectorEnv(VectorEnv):
     ) -> tuple[
         NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict
     ]:
+        """Step every run by one sample (or autoreset them all; see the class docstring).
+
+        Parameters
+        ----------
+        actions : array_like, shape (num_envs, 1)
+            Normalised controls ``a`` [-]; clipped to [-1, 1], ``u = max_control * a``.
+
+        Returns
+        -------
+        observations, rewards, terminated, truncated, info
+            As the single env's, with a leading ``num_envs`` axis; rewards [rad^2].
+        """
         if self._k < 0:
             raise RuntimeError("step() called before reset(); call reset() first")
         b = self.num_envs
@@ -134,10 +173,7 @@ class RollTrackingVectorEnv(VectorEnv):
         ft, fd = self._forcing(k)
         x = self._x
         e = ft - x
-        w = u + fd
-        self._x = x + task.dt * self._p + self._b_x * w
-        self._p = self._p + self._b_p * w
-        self._acc = task.Kc * w
+        self._x, self._p, self._acc = self._plant.step(x, self._p, u + fd)
         self._k = k + 1
         shape = (b,)
         info = {

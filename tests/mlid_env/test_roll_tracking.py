@@ -1,4 +1,4 @@
-"""The roll-tracking environment: API conformance, exact plant, repeatability, bad input."""
+"""The single roll-tracking environment: API conformance, episodes, rewards, bad input."""
 
 from __future__ import annotations
 
@@ -10,9 +10,8 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import mlid_env
 from identification.multisine import Multisine
-from mlid_env import ENV_ID, PAPER_DISTURBANCE, PAPER_TARGET, RollTrackingEnv, RollTrackingVectorEnv
+from mlid_env import ENV_ID, PAPER_TARGET, RollTrackingEnv, RollTrackingVectorEnv
 from mlid_env.forcing import shaped_multisine
-from mlid_env.task import TrackingTask
 
 
 @pytest.mark.filterwarnings("ignore:.*Box observation space.*infinity")
@@ -24,17 +23,11 @@ def test_gymnasium_and_sb3_checkers(kwargs: dict) -> None:
     sb3_check_env(RollTrackingEnv(**kwargs), warn=False)
 
 
-def test_registered_make_and_make_vec() -> None:
+def test_registered_make() -> None:
     env = gym.make(ENV_ID, motion_cues=True)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (3,)
-    venv = gym.make_vec(
-        ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", motion_cues=True
-    )
-    assert isinstance(venv.unwrapped, RollTrackingVectorEnv)
-    obs, _ = venv.reset(seed=0)
-    assert obs.shape == (3, 3)
-    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    assert isinstance(env.unwrapped, RollTrackingEnv)
 
 
 def test_episode_length_and_info() -> None:
@@ -49,22 +42,6 @@ def test_episode_length_and_info() -> None:
     assert info["in_measurement"] and set(info) >= {"t", "ft", "fd", "e", "x", "u"}
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1))
-
-
-def test_zoh_plant_is_exact_for_a_held_input() -> None:
-    # Constant input w through Kc/s^2 from rest: x(t) = Kc w t^2 / 2 exactly (ZOH is exact).
-    task = TrackingTask(
-        target=PAPER_TARGET.scaled(0.0), disturbance=PAPER_DISTURBANCE.scaled(0.0), motion_cues=True
-    )
-    env = RollTrackingEnv(task=task)
-    env.reset()
-    a = 0.25
-    for _ in range(150):
-        obs, *_ = env.step(np.array([a]))
-    t = 150 * task.dt
-    u = a * task.max_control
-    # Error is -x; roll rate Kc u t; roll acceleration Kc u. Rounding only (1e-12).
-    assert_allclose(obs, [-task.Kc * u * t**2 / 2, task.Kc * u * t, task.Kc * u], rtol=1e-12)
 
 
 def test_reward_is_minus_squared_error_plus_control_weight() -> None:
@@ -85,20 +62,6 @@ def test_actions_outside_box_are_clipped() -> None:
     assert_array_equal(info["u"], [-1.5, 0.75])
 
 
-def test_vector_env_matches_single_env_bit_for_bit() -> None:
-    rng = np.random.default_rng(3)
-    actions = rng.uniform(-0.2, 0.2, size=(500, 2, 1))
-    single = RollTrackingEnv(motion_cues=True, error_rate=True)
-    vector = RollTrackingVectorEnv(2, motion_cues=True, error_rate=True)
-    single.reset()
-    vector.reset()
-    for a in actions:
-        o_s, r_s, *_ = single.step(a[1])
-        o_v, r_v, *_ = vector.step(a)
-        assert_array_equal(o_v[1], o_s)
-        assert r_v[1] == r_s
-
-
 def test_seeded_runs_repeat_bit_for_bit_and_seeds_differ() -> None:
     def run(seed: int) -> np.ndarray:
         env = RollTrackingEnv(random_phases=True)
@@ -111,29 +74,6 @@ def test_seeded_runs_repeat_bit_for_bit_and_seeds_differ() -> None:
 
     assert_array_equal(run(5), run(5))
     assert not np.array_equal(run(5), run(6))
-    v1, v2 = (
-        RollTrackingVectorEnv(4, random_phases=True),
-        RollTrackingVectorEnv(4, random_phases=True),
-    )
-    assert_array_equal(v1.reset(seed=9)[0], v2.reset(seed=9)[0])
-    a = np.zeros((4, 1))
-    assert_array_equal(v1.step(a)[0], v2.step(a)[0])
-
-
-def test_vector_autoreset_next_step() -> None:
-    task = TrackingTask(run_in=0.0, measurement_time=81.92)
-    venv = RollTrackingVectorEnv(2, task=task)
-    first, _ = venv.reset()
-    a = np.zeros((2, 1))
-    for _ in range(task.total_steps - 1):
-        _, _, _, truncated, _ = venv.step(a)
-        assert not truncated.any()
-    _, _, _, truncated, _ = venv.step(a)
-    assert truncated.all()
-    obs, reward, terminated, truncated, info = venv.step(a)  # the autoreset step
-    assert_array_equal(obs, first)
-    assert_array_equal(reward, 0.0)
-    assert not truncated.any() and not terminated.any() and info["autoreset"].all()
 
 
 def test_render_frame_shows_error() -> None:
@@ -161,16 +101,6 @@ def test_reset_options_change_the_run() -> None:
     assert steps == 100 + 8192
     env.reset()  # options do not stick
     assert env._episode_task.target == PAPER_TARGET
-
-
-def test_shaping_filter_reproduces_table_2() -> None:
-    # Table 2 amplitudes follow |Hf| (Eq. 22), disturbance also with 1/|Hc|. The printed
-    # amplitudes have 2-3 significant digits, so they match the filter shape within 6 %.
-    ft = shaped_multisine(PAPER_TARGET.k, gain=1.0)
-    fd = shaped_multisine(PAPER_DISTURBANCE.k, gain=1.0, inverse_plant=True)
-    for table, shaped in ((PAPER_TARGET, ft), (PAPER_DISTURBANCE, fd)):
-        ratio = table.amplitude / shaped.amplitude
-        assert_allclose(ratio / ratio.mean(), 1.0, atol=0.06)
 
 
 # ------------------------------------------------------------------ bad input
@@ -218,7 +148,9 @@ def test_bad_constructor_arguments() -> None:
     with pytest.raises(TypeError, match="unknown argument"):
         RollTrackingEnv(gravity=9.81)
     with pytest.raises(ValueError, match="share the frequency indices"):
-        RollTrackingEnv(target=PAPER_TARGET, disturbance=Multisine([6, 8], [0.1, 0.1]))
+        RollTrackingEnv(
+            target=PAPER_TARGET, disturbance=Multisine([6, 8], [0.1, 0.1], period=81.92)
+        )
     with pytest.raises(ValueError, match="Nyquist"):
         RollTrackingEnv(dt=0.2)
     with pytest.raises(ValueError, match="render_mode"):
