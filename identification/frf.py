@@ -1,4 +1,8 @@
-"""Result object shared by the identification methods: :class:`FrequencyResponseEstimate`."""
+"""Result object shared by the identification methods: :class:`FrequencyResponseEstimate`.
+
+Its file is strict JSON (:mod:`identification.jsonio`): complex arrays as ``{"re": [...],
+"im": [...]}``, NaN and infinity as ``null``, read back as NaN.
+"""
 
 from __future__ import annotations
 
@@ -11,20 +15,30 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.atomic import atomic_write_text
+from identification.errors import InputError
+from identification.jsonio import dumps, float_or_nan, to_jsonable
 
-__all__ = ["FrequencyResponseEstimate"]
+__all__ = ["EstimateFormatError", "FrequencyResponseEstimate"]
 
 
-def _complex_json(h: NDArray[np.complex128]) -> dict[str, Any]:
-    return {"re": np.real(h).tolist(), "im": np.imag(h).tolist()}
+class EstimateFormatError(InputError):
+    """A result file (``mlid identify``'s RESULT.json) that does not hold an FRF estimate."""
+
+
+def _floats(v: Any, name: str) -> NDArray[np.float64]:
+    """A JSON array (nested for runs) as floats, ``null`` read as NaN (:func:`float_or_nan`)."""
+    try:
+        return np.vectorize(float_or_nan, otypes=[float])(np.asarray(v, dtype=object))
+    except (TypeError, ValueError) as exc:
+        raise EstimateFormatError(f"{name} must be an array of numbers; got {v!r:.80}") from exc
 
 
 def _from_complex_json(d: Any, name: str) -> NDArray[np.complex128]:
     if not isinstance(d, dict) or "re" not in d or "im" not in d:
-        raise ValueError(
+        raise EstimateFormatError(
             f"{name} must be an object with 're' and 'im' arrays; got {type(d).__name__}"
         )
-    return np.asarray(d["re"], dtype=float) + 1j * np.asarray(d["im"], dtype=float)
+    return _floats(d["re"], f"{name}.re") + 1j * _floats(d["im"], f"{name}.im")
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +108,13 @@ class FrequencyResponseEstimate:
         return None if self.Hpe.ndim == 1 else int(self.Hpe.shape[0])
 
     def run(self, i: int) -> FrequencyResponseEstimate:
-        """The estimate of run ``i`` (for estimates with a runs axis)."""
+        """The estimate of run ``i`` (for estimates with a runs axis).
+
+        Parameters
+        ----------
+        i : int
+            Index on the leading runs axis (negative counts from the end).
+        """
         if self.Hpe.ndim == 1:
             raise IndexError("this estimate has no runs axis")
         vals = {}
@@ -115,59 +135,76 @@ class FrequencyResponseEstimate:
         )
 
     def to_frd(self, which: str = "Hpe") -> Any:
-        """``which`` (``"Hpe"`` or ``"Hpx"``) as a ``control.FrequencyResponseData``."""
-        import control
+        """One response as a ``control.FrequencyResponseData`` (:func:`metrics.to_frd`).
+
+        Parameters
+        ----------
+        which : {"Hpe", "Hpx"}
+            The response [control unit / rad]; the estimate must have no runs axis (pick one
+            with :meth:`run`).
+        """
+        from identification.metrics import to_frd
 
         if which not in ("Hpe", "Hpx"):
-            raise ValueError(f"which must be 'Hpe' or 'Hpx'; got {which!r}")
-        h = getattr(self, which)
-        if h.ndim != 1:
-            raise ValueError("to_frd needs a single estimate; select a run with .run(i) first")
-        return control.FrequencyResponseData(h, self.omega, name=f"{which} ({self.method})")
+            raise InputError(f"which must be 'Hpe' or 'Hpx'; got {which!r}")
+        return to_frd(self.omega, getattr(self, which), name=f"{which} ({self.method})")
 
     # ------------------------------------------------------------------ JSON
     def to_json_dict(self) -> dict[str, Any]:
-        """The ``mlid identify`` RESULT.json layout."""
+        """The ``mlid identify`` RESULT.json layout, as plain Python (NaN as ``None``)."""
         d: dict[str, Any] = {
             "method": self.method,
-            "omega": self.omega.tolist(),
-            "Hpe": _complex_json(self.Hpe),
-            "Hpx": _complex_json(self.Hpx),
-            "std_mag": {
-                "Hpe": None if self.std_mag_Hpe is None else self.std_mag_Hpe.tolist(),
-                "Hpx": None if self.std_mag_Hpx is None else self.std_mag_Hpx.tolist(),
-            },
-            "std_phase_deg": {
-                "Hpe": None if self.std_phase_Hpe is None else self.std_phase_Hpe.tolist(),
-                "Hpx": None if self.std_phase_Hpx is None else self.std_phase_Hpx.tolist(),
-            },
+            "omega": self.omega,
+            "Hpe": self.Hpe,
+            "Hpx": self.Hpx,
+            "std_mag": {"Hpe": self.std_mag_Hpe, "Hpx": self.std_mag_Hpx},
+            "std_phase_deg": {"Hpe": self.std_phase_Hpe, "Hpx": self.std_phase_Hpx},
             "settings": self.settings,
         }
         if self.bias_Hpe is not None and self.bias_Hpx is not None:
-            d["bias"] = {"Hpe": _complex_json(self.bias_Hpe), "Hpx": _complex_json(self.bias_Hpx)}
-        return d
+            d["bias"] = {"Hpe": self.bias_Hpe, "Hpx": self.bias_Hpx}
+        return to_jsonable(d)
 
     @classmethod
     def from_json_dict(cls, d: dict[str, Any]) -> FrequencyResponseEstimate:
-        """Inverse of :meth:`to_json_dict`."""
+        """Inverse of :meth:`to_json_dict` (``null`` read as NaN).
+
+        Parameters
+        ----------
+        d : dict
+            The parsed RESULT.json: ``method``, ``omega`` [rad/s], ``Hpe``, ``Hpx``
+            [control unit / rad] required; ``std_mag``, ``std_phase_deg`` [deg], ``bias``,
+            ``settings`` optional.
+
+        Raises
+        ------
+        EstimateFormatError
+            Naming what is missing or malformed.
+        """
+        if not isinstance(d, dict):
+            raise EstimateFormatError(
+                f"an identification result is a JSON object; got {type(d).__name__}"
+            )
         missing = {"method", "omega", "Hpe", "Hpx"} - set(d)
         if missing:
-            raise ValueError(f"identification result lacks {sorted(missing)}; found {sorted(d)}")
+            raise EstimateFormatError(
+                f"identification result lacks {sorted(missing)}; found {sorted(d)}"
+            )
         std_mag = d.get("std_mag") or {}
         std_ph = d.get("std_phase_deg") or {}
         bias = d.get("bias") or {}
 
-        def opt(v: Any) -> NDArray | None:
-            return None if v is None else np.asarray(v, dtype=float)
+        def opt(v: Any, name: str) -> NDArray | None:
+            return None if v is None else _floats(v, name)
 
         return cls(
-            omega=np.asarray(d["omega"], dtype=float),
+            omega=_floats(d["omega"], "omega"),
             Hpe=_from_complex_json(d["Hpe"], "Hpe"),
             Hpx=_from_complex_json(d["Hpx"], "Hpx"),
-            std_mag_Hpe=opt(std_mag.get("Hpe")),
-            std_mag_Hpx=opt(std_mag.get("Hpx")),
-            std_phase_Hpe=opt(std_ph.get("Hpe")),
-            std_phase_Hpx=opt(std_ph.get("Hpx")),
+            std_mag_Hpe=opt(std_mag.get("Hpe"), "std_mag.Hpe"),
+            std_mag_Hpx=opt(std_mag.get("Hpx"), "std_mag.Hpx"),
+            std_phase_Hpe=opt(std_ph.get("Hpe"), "std_phase_deg.Hpe"),
+            std_phase_Hpx=opt(std_ph.get("Hpx"), "std_phase_deg.Hpx"),
             bias_Hpe=_from_complex_json(bias["Hpe"], "bias.Hpe") if "Hpe" in bias else None,
             bias_Hpx=_from_complex_json(bias["Hpx"], "bias.Hpx") if "Hpx" in bias else None,
             method=str(d["method"]),
@@ -175,17 +212,44 @@ class FrequencyResponseEstimate:
         )
 
     def save_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_json_dict` to ``path`` atomically."""
-        return atomic_write_text(path, json.dumps(self.to_json_dict(), indent=1))
+        """Write :meth:`to_json_dict` to ``path`` atomically, as strict JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination (its directory must exist).
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
+        return atomic_write_text(path, dumps(self.to_json_dict(), indent=1))
 
     @classmethod
     def load_json(cls, path: str | Path) -> FrequencyResponseEstimate:
-        """Read a RESULT.json written by :meth:`save_json` / ``mlid identify``."""
+        """Read a RESULT.json written by :meth:`save_json` / ``mlid identify``.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Raises
+        ------
+        FileNotFoundError
+            If there is no file at ``path``.
+        EstimateFormatError
+            If it is not JSON or does not hold an estimate (the message names the file).
+        """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no identification result at {str(path)!r}")
         try:
             d = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{path} is not valid JSON: {exc}") from exc
-        return cls.from_json_dict(d)
+            raise EstimateFormatError(f"{path} is not valid JSON: {exc}") from exc
+        try:
+            return cls.from_json_dict(d)
+        except EstimateFormatError as exc:
+            raise EstimateFormatError(f"{path}: {exc}") from exc

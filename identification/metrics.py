@@ -3,7 +3,8 @@ r"""Validation measures of the seed paper's Appendix and Sec. V.B.5.
 * :func:`rmse`, :func:`wmse`, :func:`smv` and :func:`frf_statistics` -- the statistics of
   Eq. (A1) on the input frequencies;
 * :func:`coherence` and :func:`forcing_coherences` -- the ordinary coherences of Eq. (A2),
-  from spectra averaged over runs;
+  from spectra averaged over runs; :func:`coherence_from_spectra` -- the same from spectra
+  a caller has accumulated itself (chunk by chunk, say);
 * :func:`vaf` -- the variance accounted for of Eq. (A3);
 * :func:`crossover` (sampled responses, vectorised over runs) and :func:`crossover_of`
   (a callable) -- gain-crossover frequency and phase margin of an open loop
@@ -44,6 +45,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from identification.checks import as_signal, check_dt, check_same_shape
+from identification.errors import InputError
+from identification.jsonio import to_jsonable
 from identification.pilot_model import KC_DEFAULT, hc_frf
 
 if TYPE_CHECKING:
@@ -54,6 +58,7 @@ __all__ = [
     "FrfStatistics",
     "NoCrossoverWarning",
     "coherence",
+    "coherence_from_spectra",
     "crossover",
     "crossover_of",
     "forcing_coherences",
@@ -78,30 +83,30 @@ def _finite_complex(name: str, value: ArrayLike) -> NDArray[np.complex128]:
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be numeric; got {type(value).__name__}") from exc
     if arr.ndim == 0:
-        raise ValueError(f"{name} must have at least one frequency; got a scalar")
+        raise InputError(f"{name} must have at least one frequency; got a scalar")
     if not np.all(np.isfinite(arr)):
         bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
-        raise ValueError(f"{name} contains {bad} NaN or infinite values")
+        raise InputError(f"{name} contains {bad} NaN or infinite values")
     return arr
 
 
 def _positive_std(name: str, value: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
-        raise ValueError(f"{name} must have at least one frequency; got a scalar")
+        raise InputError(f"{name} must have at least one frequency; got a scalar")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name} must be positive and finite at every frequency; got {arr}")
+        raise InputError(f"{name} must be positive and finite at every frequency; got {arr}")
     return arr
 
 
 def _omega(value: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
     omega = np.asarray(value, dtype=float)
     if omega.ndim != 1:
-        raise ValueError(f"omega must be one-dimensional [rad/s]; got shape {omega.shape}")
+        raise InputError(f"omega must be one-dimensional [rad/s]; got shape {omega.shape}")
     if not np.all(np.isfinite(omega)) or np.any(omega <= 0):
-        raise ValueError(f"omega must be positive and finite [rad/s]; got {omega}")
+        raise InputError(f"omega must be positive and finite [rad/s]; got {omega}")
     if n is not None and omega.size != n:
-        raise ValueError(f"omega has {omega.size} frequencies; the response has {n}")
+        raise InputError(f"omega has {omega.size} frequencies; the response has {n}")
     return omega
 
 
@@ -110,7 +115,7 @@ def _broadcast(names: tuple[str, ...], *arrays: NDArray) -> tuple[NDArray, ...]:
         return tuple(np.broadcast_arrays(*arrays))
     except ValueError as exc:
         shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays, strict=True))
-        raise ValueError(f"shapes do not match (last axis = frequency): {shapes}") from exc
+        raise InputError(f"shapes do not match (last axis = frequency): {shapes}") from exc
 
 
 # ------------------------------------------------------------------------------ Eq. (A1)
@@ -192,17 +197,23 @@ class FrfStatistics:
     smv: NDArray[np.float64] | float | None
 
     def to_json_dict(self) -> dict[str, Any]:
-        """Plain floats or lists."""
-        return {
-            k: (None if v is None else np.asarray(v).tolist())
-            for k, v in (("rmse", self.rmse), ("wmse", self.wmse), ("smv", self.smv))
-        }
+        """Plain floats or lists (NaN and infinity as ``None``: strict JSON)."""
+        return to_jsonable({"rmse": self.rmse, "wmse": self.wmse, "smv": self.smv})
 
 
 def frf_statistics(
     H_est: ArrayLike, H_true: ArrayLike, std_mag: ArrayLike | None = None
 ) -> FrfStatistics:
-    """RMSE, WMSE and SMV of Eq. (A1) at once (see :func:`rmse` for ``e_i``)."""
+    """RMSE, WMSE and SMV of Eq. (A1) at once (see :func:`rmse` for ``e_i``).
+
+    Parameters
+    ----------
+    H_est, H_true : array_like of complex, shape (..., N)
+        Estimated and true responses at the input frequencies (see :func:`rmse`).
+    std_mag : array_like, optional
+        Standard deviation of ``|H^|`` (see :func:`wmse`); without it WMSE and SMV are
+        ``None``.
+    """
     if std_mag is None:
         return FrfStatistics(rmse=rmse(H_est, H_true), wmse=None, smv=None)
     return FrfStatistics(
@@ -212,16 +223,14 @@ def frf_statistics(
 
 # ------------------------------------------------------------------------------ Eq. (A2)
 def _runs_signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
+    arr = as_signal(name, value, min_samples=2)
     if arr.ndim != 2:
-        raise ValueError(f"{name} must have shape (runs, samples); got {arr.shape}")
+        raise InputError(f"{name} must have shape (runs, samples); got {arr.shape}")
     if arr.shape[0] < 2:
-        raise ValueError(
+        raise InputError(
             f"coherence over runs needs at least 2 runs (one run gives 1 identically); "
             f"{name} has {arr.shape[0]}"
         )
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or infinite values")
     return arr
 
 
@@ -260,21 +269,78 @@ def coherence(f: ArrayLike, u: ArrayLike, omega: ArrayLike, dt: float) -> NDArra
     ndarray, shape (m,)
         ``gamma^2`` in [0, 1].
     """
-    f_arr, u_arr = _runs_signal("f", f), _runs_signal("u", u)
-    if f_arr.shape != u_arr.shape:
-        raise ValueError(f"f and u must have the same shape; got {f_arr.shape} and {u_arr.shape}")
-    if isinstance(dt, bool) or not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be a positive number of seconds; got {dt!r}")
+    arrays = {"f": _runs_signal("f", f), "u": _runs_signal("u", u)}
+    check_same_shape(arrays)
+    f_arr, u_arr = arrays["f"], arrays["u"]
+    dt = check_dt(dt)
     om = _omega(omega)
     if np.any(om >= np.pi / dt):
-        raise ValueError(f"omega must lie below the Nyquist frequency {np.pi / dt:.4g} rad/s")
+        raise InputError(f"omega must lie below the Nyquist frequency {np.pi / dt:.4g} rad/s")
     F, U = _dft_at(f_arr, om, dt), _dft_at(u_arr, om, dt)
     s_fu = np.mean(np.conj(F) * U, axis=0)
     s_ff = np.mean(np.abs(F) ** 2, axis=0)
     s_uu = np.mean(np.abs(U) ** 2, axis=0)
     if np.any(s_ff == 0) or np.any(s_uu == 0):
-        raise ValueError("f or u has no power at some of the requested frequencies")
-    return np.abs(s_fu) ** 2 / (s_ff * s_uu)
+        raise InputError("f or u has no power at some of the requested frequencies")
+    return coherence_from_spectra(s_fu, s_ff, s_uu)
+
+
+def coherence_from_spectra(
+    S_fu: ArrayLike, S_ff: ArrayLike, S_uu: ArrayLike, runs: int = 1
+) -> NDArray[np.float64]:
+    r"""Ordinary coherence of Eq. (A2) from spectra accumulated over runs.
+
+    .. math:: \gamma^2_{fu} = rac{|S_{fu} / R|^2}{S_{ff}\, S_{uu} / R}
+
+    For a caller that accumulates the spectra itself (chunk by chunk over many runs) and
+    keeps only the sums. With ``F_r``, ``U_r`` the DFTs of the forcing function and the
+    control signal of run ``r`` at the frequencies of interest (any common scaling: it
+    cancels), the arguments are
+
+    * ``S_fu = sum_r conj(F_r) U_r`` and ``S_uu = sum_r |U_r|^2``, summed over ``runs = R``
+      runs (or their means, with ``runs = 1``);
+    * ``S_ff`` the forcing function's power per run, ``(1/R) sum_r |F_r|^2`` -- simply
+      ``|F|^2`` when the forcing function is the same in every run, as in the paper (no
+      random phase).
+
+    :func:`coherence` computes the spectra from the signals and calls this with their means.
+
+    Parameters
+    ----------
+    S_fu : array_like of complex, shape (m,)
+        Cross spectrum of the forcing function and the control signal, summed over the runs
+        [forcing unit x control unit].
+    S_ff : array_like, shape (m,)
+        Power of the forcing function per run [forcing unit^2].
+    S_uu : array_like, shape (m,)
+        Power of the control signal, summed over the runs [control unit^2].
+    runs : int
+        Runs summed in ``S_fu`` and ``S_uu`` (1 for means).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``gamma^2`` in [0, 1]; NaN where ``S_ff`` or ``S_uu`` is zero (no forcing line, or no
+        control power, there: Eq. (A2) is undefined).
+
+    Examples
+    --------
+    >>> F = np.array([[1.0 + 1j], [1.0 + 1j]])  # the same forcing in two runs
+    >>> U = np.array([[2.0 + 0j], [0.0 + 2j]])  # a response that changes phase between runs
+    >>> S_fu, S_uu = (np.conj(F) * U).sum(axis=0), (np.abs(U) ** 2).sum(axis=0)
+    >>> coherence_from_spectra(S_fu, np.abs(F[0]) ** 2, S_uu, runs=2)
+    array([0.5])
+    """
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise InputError(f"runs must be a positive integer; got {runs!r}")
+    s_fu = np.asarray(S_fu, dtype=complex)
+    s_ff = np.asarray(S_ff, dtype=float)
+    s_uu = np.asarray(S_uu, dtype=float)
+    s_fu, s_ff, s_uu = _broadcast(("S_fu", "S_ff", "S_uu"), s_fu, s_ff, s_uu)
+    n = float(runs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gamma2 = np.abs(s_fu / n) ** 2 / (s_ff * s_uu / n)
+    return np.where((s_ff != 0) & (s_uu != 0), gamma2, np.nan)
 
 
 def forcing_coherences(episode: Episode) -> dict[str, tuple[NDArray, NDArray]]:
@@ -292,7 +358,10 @@ def forcing_coherences(episode: Episode) -> dict[str, tuple[NDArray, NDArray]]:
         the forcing function's own frequencies.
     """
     if episode.disturbance is None or episode.target is None:
-        raise ValueError("the episode must carry its disturbance and target multisines")
+        raise InputError(
+            "the episode must carry its disturbance and target multisines (Episode.target, "
+            "Episode.disturbance)"
+        )
     out = {}
     for key, ms, sig in (
         ("fd", episode.disturbance, episode.fd),
@@ -324,13 +393,13 @@ def vaf(u: ArrayLike, u_sim: ArrayLike) -> NDArray[np.float64] | float:
     u_arr = np.asarray(u, dtype=float)
     s_arr = np.asarray(u_sim, dtype=float)
     if u_arr.ndim == 0:
-        raise ValueError("u must have at least one sample")
+        raise InputError("u must have at least one sample")
     if not (np.all(np.isfinite(u_arr)) and np.all(np.isfinite(s_arr))):
-        raise ValueError("u and u_sim must be finite")
+        raise InputError("u and u_sim must be finite")
     u_arr, s_arr = _broadcast(("u", "u_sim"), u_arr, s_arr)
     power = np.sum(u_arr**2, axis=-1)
     if np.any(power == 0):
-        raise ValueError("u is identically zero; the VAF is undefined")
+        raise InputError("u is identically zero; the VAF is undefined")
     out = 100.0 * (1.0 - np.sum((u_arr - s_arr) ** 2, axis=-1) / power)
     return float(out) if out.ndim == 0 else out
 
@@ -353,15 +422,9 @@ class Crossover:
 
     def to_json_dict(self) -> dict[str, Any]:
         """``{"crossover_rad_s": ..., "phase_margin_deg": ...}`` (``None`` for ``nan``)."""
-
-        def clean(v: Any) -> Any:
-            a = np.asarray(v, dtype=float)
-            return None if a.ndim == 0 and np.isnan(a) else np.where(np.isnan(a), None, a).tolist()
-
-        return {
-            "crossover_rad_s": clean(self.omega_c),
-            "phase_margin_deg": clean(self.phase_margin_deg),
-        }
+        return to_jsonable(
+            {"crossover_rad_s": self.omega_c, "phase_margin_deg": self.phase_margin_deg}
+        )
 
 
 def _wrap_deg(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -370,7 +433,17 @@ def _wrap_deg(x: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def open_loop(H: ArrayLike, omega: ArrayLike, Kc: float = KC_DEFAULT) -> NDArray[np.complex128]:
-    """Open loop ``L = H Hc`` with ``Hc = Kc / (j omega)^2`` at ``omega`` [rad/s]."""
+    """Open loop ``L = H Hc`` with ``Hc = Kc / (j omega)^2`` (Fig. 1).
+
+    Parameters
+    ----------
+    H : array_like of complex, shape (..., N)
+        Pilot response ``Hpe`` or ``Hpx`` [control unit / rad] (leading axes: runs).
+    omega : array_like, shape (N,)
+        Frequencies [rad/s], positive.
+    Kc : float
+        Gain of the controlled element [rad/s^2 per control unit].
+    """
     h = _finite_complex("H", H)
     om = _omega(omega, h.shape[-1])
     return h * hc_frf(om, Kc)
@@ -412,11 +485,11 @@ def crossover(
     Lc = _finite_complex("L", L)
     om = _omega(omega, Lc.shape[-1])
     if om.size < 2 or np.any(np.diff(om) <= 0):
-        raise ValueError("omega must hold at least 2 strictly increasing frequencies [rad/s]")
+        raise InputError("omega must hold at least 2 strictly increasing frequencies [rad/s]")
     if which not in ("first", "last"):
-        raise ValueError(f"which must be 'first' or 'last'; got {which!r}")
+        raise InputError(f"which must be 'first' or 'last'; got {which!r}")
     if np.any(Lc == 0):
-        raise ValueError("L is zero at some frequency; the log magnitude is undefined")
+        raise InputError("L is zero at some frequency; the log magnitude is undefined")
     m = np.log(np.abs(Lc))
     phase = np.unwrap(np.angle(Lc), axis=-1)
     down = (m[..., :-1] >= 0) & (m[..., 1:] < 0)
@@ -486,13 +559,13 @@ def crossover_of(
     """
     lo, hi = (float(v) for v in omega_range)
     if not (0 < lo < hi and np.isfinite(hi)):
-        raise ValueError(f"omega_range must be 0 < low < high [rad/s]; got {omega_range}")
+        raise InputError(f"omega_range must be 0 < low < high [rad/s]; got {omega_range}")
     if n_grid < 2:
-        raise ValueError(f"n_grid must be at least 2; got {n_grid}")
+        raise InputError(f"n_grid must be at least 2; got {n_grid}")
     grid = np.geomspace(lo, hi, n_grid)
     values = _finite_complex("L(omega)", L(grid))
     if values.shape != grid.shape:
-        raise ValueError(f"L(omega) must return shape {grid.shape}; got {values.shape}")
+        raise InputError(f"L(omega) must return shape {grid.shape}; got {values.shape}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoCrossoverWarning)
         coarse = crossover(grid, values, which=which)
@@ -522,15 +595,29 @@ def crossover_of(
 
 # ------------------------------------------------------------------------- python-control
 def to_frd(omega: ArrayLike, H: ArrayLike, name: str | None = None, *, smooth: bool = False) -> Any:
-    """A single response as ``control.FrequencyResponseData`` (``H`` of shape (N,)).
+    """A single response as ``control.FrequencyResponseData``.
 
-    With ``smooth=True`` python-control builds a spline, which its ``stability_margins``
-    needs for FRD systems.
+    The one conversion: :meth:`FrequencyResponseEstimate.to_frd
+    <identification.frf.FrequencyResponseEstimate.to_frd>` calls it.
+
+    Parameters
+    ----------
+    omega : array_like, shape (N,)
+        Frequencies [rad/s], positive.
+    H : array_like of complex, shape (N,)
+        The response (one run: pick one with ``estimate.run(i)``).
+    name : str, optional
+        The system's name.
+    smooth : bool
+        Let python-control build a spline, which its ``stability_margins`` needs for FRD
+        systems.
     """
     import control
 
     h = _finite_complex("H", H)
     if h.ndim != 1:
-        raise ValueError(f"to_frd takes one response of shape (N,); got {h.shape} (pick a run)")
+        raise InputError(
+            f"to_frd takes one response of shape (N,); got {h.shape} (pick a run: estimate.run(i))"
+        )
     om = _omega(omega, h.size)
     return control.FrequencyResponseData(h, om, smooth=smooth, name=name)

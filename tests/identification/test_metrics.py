@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import control
@@ -12,8 +13,10 @@ from scipy.optimize import brentq
 
 from identification.episode import Episode
 from identification.metrics import (
+    FrfStatistics,
     NoCrossoverWarning,
     coherence,
+    coherence_from_spectra,
     crossover,
     crossover_of,
     forcing_coherences,
@@ -103,6 +106,28 @@ def test_coherence_with_noise_of_known_power():
     assert abs(np.mean(gamma2 - expected)) < 0.03
 
 
+def test_coherence_from_spectra_accumulated_in_chunks():
+    """Spectra summed chunk by chunk give the coherence of all runs at once (Eq. A2)."""
+    rng = np.random.default_rng(2)
+    t = np.arange(NS) * DT
+    f = np.tile(np.sin(OMEGA[:, None] * t).sum(axis=0), (30, 1))  # the same forcing each run
+    u = 0.7 * np.roll(f, 3, axis=1) + 0.05 * rng.standard_normal(f.shape)
+    basis = np.exp(-1j * np.outer(t, OMEGA))
+    F, U = f @ basis, u @ basis
+    S_fu, S_uu = np.zeros(K.size, complex), np.zeros(K.size)
+    for chunk in np.array_split(np.arange(30), 4):
+        S_fu += (np.conj(F[chunk]) * U[chunk]).sum(axis=0)
+        S_uu += (np.abs(U[chunk]) ** 2).sum(axis=0)
+    gamma2 = coherence_from_spectra(S_fu, np.abs(F[0]) ** 2, S_uu, runs=30)
+    # The same sums in another order: equal to rounding.
+    assert_allclose(gamma2, coherence(f, u, OMEGA, DT), rtol=1e-12)
+    # Means with runs=1 are the same thing; no forcing power gives NaN, not a division error.
+    assert_allclose(coherence_from_spectra(S_fu / 30, np.abs(F[0]) ** 2, S_uu / 30), gamma2)
+    assert np.isnan(coherence_from_spectra([1.0], [0.0], [1.0])).all()
+    with pytest.raises(ValueError, match="runs must be a positive integer"):
+        coherence_from_spectra(S_fu, S_uu, S_uu, runs=0)
+
+
 def test_forcing_coherences_of_an_episode():
     t = np.arange(NS) * DT
     target = Multisine(k=[6, 19, 47], amplitude=[0.05, 0.03, 0.01], period=NS * DT)
@@ -157,7 +182,8 @@ def exact_crossovers() -> dict[str, tuple[float, float]]:
 def test_table1_crossovers(exact_crossovers, true_params):
     wc_pe, pm_pe = exact_crossovers["Hpe"]
     wc_px, _ = exact_crossovers["Hpx"]
-    # the figures the brief quotes (2.07 rad/s, 36.6 deg; 1.06 rad/s) to their last digit
+    # the figures the README quotes for Table 1's pilot (2.07 rad/s, 36.6 deg; 1.06 rad/s), to
+    # their last digit
     assert_allclose([wc_pe, wc_px], [2.07, 1.06], atol=0.005)
     assert_allclose(pm_pe, 36.6, atol=0.05)
     for name, H in (("Hpe", true_params.Hpe), ("Hpx", true_params.Hpx)):
@@ -178,20 +204,35 @@ def test_table1_crossovers(exact_crossovers, true_params):
 
 
 def test_crossover_from_fc_points(exact_crossovers, true_params, input_omega):
-    """From the 24 input frequencies only, Hpe Hc is bracketed by 1.457 and 2.148 rad/s; the
-    interpolation misses the crossover by +0.0020 rad/s (0.09 %) and the phase margin by
-    -0.35 deg; Hpx Hc (bracket 0.997-1.304 rad/s) by 7e-5 rad/s and -0.05 deg."""
+    """From the 24 input frequencies only, the crossover is interpolated between the two that
+    bracket it (Hpe Hc: 1.457-2.148 rad/s, Hpx Hc: 0.997-1.304 rad/s). Its error is bounded by
+    the error of linear interpolation, ``h^2 / 8 max|f''|`` over a bracket of width ``h`` in
+    ``s = ln omega``: with ``m = ln|L|`` the root moves by at most ``h^2/8 max|m''| / min|m'|``
+    in ``s`` (mean-value theorem), and the phase ``phi`` errs by at most
+    ``h^2/8 max|phi''| + max|phi'| |ds|``. (Seen: +0.0020 rad/s, -0.35 deg for Hpe Hc, about a
+    third of the bounds; 7e-5 rad/s, -0.05 deg for Hpx Hc.)"""
     omega = np.sort(np.concatenate([input_omega["fd"], input_omega["ft"]]))
-    for name, H, tol_w, tol_pm in (
-        ("Hpe", true_params.Hpe, 0.003, 0.5),
-        ("Hpx", true_params.Hpx, 2e-4, 0.1),
-    ):
+    for name, H in (("Hpe", true_params.Hpe), ("Hpx", true_params.Hpx)):
         wc, pm = exact_crossovers[name]
         c = crossover(omega, open_loop(H(omega), omega))
+        i = int(np.searchsorted(omega, wc)) - 1
+        s = np.linspace(np.log(omega[i]), np.log(omega[i + 1]), 2001)
+        h = s[-1] - s[0]
+        L = H(np.exp(s)) * hc_frf(np.exp(s))
+        m, phi = np.log(np.abs(L)), np.degrees(np.unwrap(np.angle(L)))
+        dm, dphi = np.gradient(m, s), np.gradient(phi, s)
+        # Derivatives by finite differences on 2001 points: accurate to ~1e-6 relative, far
+        # inside the bounds.
+        ds = h**2 / 8 * np.max(np.abs(np.gradient(dm, s))) / np.min(np.abs(dm))
+        bound_w = wc * np.expm1(ds)
+        bound_pm = h**2 / 8 * np.max(np.abs(np.gradient(dphi, s))) + np.max(np.abs(dphi)) * ds
         err_w, err_pm = c.omega_c - wc, c.phase_margin_deg - pm
-        print(f"{name}: FC-point error {err_w:+.2e} rad/s, {err_pm:+.3f} deg")
-        assert abs(c.omega_c - wc) < tol_w
-        assert abs(c.phase_margin_deg - pm) < tol_pm
+        print(
+            f"{name}: FC-point error {err_w:+.2e} rad/s (bound {bound_w:.2e}), "
+            f"{err_pm:+.3f} deg (bound {bound_pm:.3f})"
+        )
+        assert abs(err_w) <= bound_w
+        assert abs(err_pm) <= bound_pm
 
 
 def test_crossover_is_vectorised_and_warns_without_crossing():
@@ -257,6 +298,15 @@ def test_to_frd():
     H = 1 / (1j * omega + 1)
     frd = to_frd(omega, H, name="H")
     assert isinstance(frd, control.FrequencyResponseData)
+    # python-control returns the stored points at their own frequencies: exact but for
+    # rounding.
     assert_allclose(frd.frequency_response(omega).complex, H, rtol=1e-12)
     with pytest.raises(ValueError, match="one response"):
         to_frd(omega, np.stack([H, H]))
+
+
+def test_results_are_strict_json():
+    # NaN (no crossing, no std) becomes None, so the dict dumps with allow_nan=False.
+    stats = FrfStatistics(rmse=np.array([0.5, np.nan]), wmse=None, smv=np.inf)
+    assert stats.to_json_dict() == {"rmse": [0.5, None], "wmse": None, "smv": None}
+    assert json.dumps(stats.to_json_dict(), allow_nan=False)
