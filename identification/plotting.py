@@ -1,18 +1,34 @@
-"""Bode plots of FRF estimates with their confidence bands (as Fig. 8 of the seed paper)."""
+"""Bode plots of FRF estimates with their confidence bands (as Fig. 8 of the seed paper).
+
+Figures are built as :class:`matplotlib.figure.Figure` objects, without :mod:`matplotlib.pyplot`:
+the caller's backend (a notebook's inline or widget backend, say) is never switched, no global
+figure list grows, and saving to a file works on a machine without a display. Show a figure in
+a notebook by leaving it as a cell's value; close nothing.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from identification.atomic import atomic_path
+from identification.errors import InputError
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import PilotModelParameters
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 __all__ = ["bode_plot"]
+
+#: Estimates on at most this many frequencies are drawn as points with error bars (FC);
+#: denser ones as lines with shaded bands (ARX, fitted models).
+_MAX_POINTS = 40
 
 
 def bode_plot(
@@ -24,96 +40,67 @@ def bode_plot(
     path: str | Path | None = None,
     confidence: float = 0.95,
     title: str | None = None,
-) -> Any:
+) -> Figure:
     """Magnitude and phase of ``Hpe`` and ``Hpx`` for one or more estimates.
 
     Estimates at a few frequencies (FC) are drawn as points with error bars, estimates on
     dense grids (ARX, fits) as lines with shaded bands; bands are ``+-z sigma`` of the
-    analytic standard deviations (``z = 1.96`` for 95 %).
+    analytic standard deviations (``z = 1.96`` for 95 %): Eqs. (5), (7), (11) for FC,
+    Eqs. (16), (17) for ARX.
 
     Parameters
     ----------
     estimates : sequence of FrequencyResponseEstimate
-        Single estimates (no runs axis; select one with ``.run(i)``).
+        Single estimates (no runs axis; select one with ``.run(i)``); ``omega`` [rad/s],
+        responses [control unit / rad], phase standard deviations [deg].
     labels : sequence of str, optional
         Legend entries; the methods by default.
     model : PilotModelParameters, optional
-        Analytic model drawn as a reference line.
+        Analytic model drawn as a reference line (Eqs. 19-20).
+    model_label : str
+        Its legend entry.
     path : path, optional
-        Write the figure (PNG) there.
+        Write the figure there, atomically; the format follows the suffix (``.png``).
     confidence : float
         Two-sided confidence level of the bands, in (0, 1).
+    title : str, optional
+        The figure's title; by default it states the confidence level.
 
     Returns
     -------
     matplotlib.figure.Figure
-    """
-    import matplotlib
+        Not registered with :mod:`matplotlib.pyplot`.
 
-    if path is not None:
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Raises
+    ------
+    InputError
+        For a confidence outside (0, 1), as many labels as estimates missing, or an estimate
+        with a runs axis.
+    """
+    from matplotlib.figure import Figure
     from scipy.stats import norm
 
     if not 0 < confidence < 1:
-        raise ValueError(f"confidence must be in (0, 1); got {confidence}")
+        raise InputError(f"confidence must be in (0, 1); got {confidence}")
     if labels is not None and len(labels) != len(estimates):
-        raise ValueError(f"{len(labels)} labels for {len(estimates)} estimates")
+        raise InputError(f"{len(labels)} labels for {len(estimates)} estimates")
+    for est in estimates:
+        if est.Hpe.ndim != 1:
+            raise InputError("bode_plot draws single estimates; select a run with .run(i)")
     z = float(norm.ppf(0.5 + confidence / 2))
-    fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex="col")
+    fig = Figure(figsize=(10, 6.5))
+    ax = fig.subplots(2, 2, sharex="col")
     lo = min(float(e.omega.min()) for e in estimates) if estimates else 0.1
     hi = max(float(e.omega.max()) for e in estimates) if estimates else 30.0
     wd = np.logspace(np.log10(lo * 0.8), np.log10(hi * 1.25), 300)
-    ref = {}
-    if model is not None:
-        ref = {"Hpe": model.Hpe(wd), "Hpx": model.Hpx(wd)}
     for col, resp in enumerate(("Hpe", "Hpx")):
-        if ref:
-            ax[0, col].loglog(wd, np.abs(ref[resp]), "k-", lw=1, label=model_label)
-            ax[1, col].semilogx(wd, np.degrees(np.unwrap(np.angle(ref[resp]))), "k-", lw=1)
+        ref = None if model is None else getattr(model, resp)(wd)
+        if ref is not None:
+            ax[0, col].loglog(wd, np.abs(ref), "k-", lw=1, label=model_label)
+            ax[1, col].semilogx(wd, np.degrees(np.unwrap(np.angle(ref))), "k-", lw=1)
         for i, est in enumerate(estimates):
-            h = getattr(est, resp)
-            if h.ndim != 1:
-                raise ValueError("bode_plot draws single estimates; select a run with .run(i)")
             label = labels[i] if labels is not None else est.method.upper()
-            s_mag = getattr(est, f"std_mag_{resp}")
-            s_ph = getattr(est, f"std_phase_{resp}")
-            mag = np.abs(h)
-            phase = np.degrees(np.unwrap(np.angle(h)))
-            if ref:  # put the phase on the reference's branch
-                r = np.interp(est.omega, wd, np.degrees(np.unwrap(np.angle(ref[resp]))))
-                phase += 360 * np.round((r - phase) / 360)
-            color = f"C{i}"
-            if est.omega.size <= 40:
-                ax[0, col].errorbar(
-                    est.omega,
-                    mag,
-                    yerr=None if s_mag is None else z * s_mag,
-                    fmt="o",
-                    ms=4,
-                    capsize=2,
-                    color=color,
-                    label=label,
-                )
-                ax[1, col].errorbar(
-                    est.omega,
-                    phase,
-                    yerr=None if s_ph is None else z * s_ph,
-                    fmt="o",
-                    ms=4,
-                    capsize=2,
-                    color=color,
-                )
-            else:
-                ax[0, col].loglog(est.omega, mag, "-", color=color, label=label)
-                ax[1, col].semilogx(est.omega, phase, "-", color=color)
-                if s_mag is not None:
-                    low = np.clip(mag - z * s_mag, mag * 1e-3, None)
-                    ax[0, col].fill_between(est.omega, low, mag + z * s_mag, color=color, alpha=0.2)
-                if s_ph is not None:
-                    ax[1, col].fill_between(
-                        est.omega, phase - z * s_ph, phase + z * s_ph, color=color, alpha=0.2
-                    )
+            _draw(ax[0, col], ax[1, col], est, resp, z, f"C{i}", label, wd, ref)
         ax[0, col].set_title(resp)
         ax[0, col].set_xscale("log")
         ax[0, col].set_yscale("log")
@@ -126,3 +113,38 @@ def bode_plot(
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=110, bbox_inches="tight")
     return fig
+
+
+def _draw(
+    ax_mag: Axes,
+    ax_ph: Axes,
+    est: FrequencyResponseEstimate,
+    resp: str,
+    z: float,
+    color: str,
+    label: str,
+    wd: NDArray[np.float64],
+    ref: NDArray[np.complex128] | None,
+) -> None:
+    """One estimate's ``resp`` on the magnitude and phase axes, with its ``+-z sigma``."""
+    h = getattr(est, resp)
+    s_mag = getattr(est, f"std_mag_{resp}")
+    s_ph = getattr(est, f"std_phase_{resp}")
+    mag = np.abs(h)
+    phase = np.degrees(np.unwrap(np.angle(h)))
+    if ref is not None:  # put the phase on the reference's branch
+        r = np.interp(est.omega, wd, np.degrees(np.unwrap(np.angle(ref))))
+        phase += 360 * np.round((r - phase) / 360)
+    if est.omega.size <= _MAX_POINTS:
+        bars = {"fmt": "o", "ms": 4, "capsize": 2, "color": color}
+        yerr_mag = None if s_mag is None else z * s_mag
+        ax_mag.errorbar(est.omega, mag, yerr=yerr_mag, label=label, **bars)
+        ax_ph.errorbar(est.omega, phase, yerr=None if s_ph is None else z * s_ph, **bars)
+        return
+    ax_mag.loglog(est.omega, mag, "-", color=color, label=label)
+    ax_ph.semilogx(est.omega, phase, "-", color=color)
+    if s_mag is not None:
+        low = np.clip(mag - z * s_mag, mag * 1e-3, None)
+        ax_mag.fill_between(est.omega, low, mag + z * s_mag, color=color, alpha=0.2)
+    if s_ph is not None:
+        ax_ph.fill_between(est.omega, phase - z * s_ph, phase + z * s_ph, color=color, alpha=0.2)
