@@ -95,6 +95,7 @@ from identification.pilot_model import (
     KC_DEFAULT,
     PilotModelParameters,
     hc_frf,
+    pilot_model_frf,
 )
 
 __all__ = [
@@ -131,34 +132,6 @@ _POSITIVE = ("zeta_nm", "omega_nm")
 # ============================================================================ model, Jacobian
 def _split(theta: NDArray[np.float64]) -> list[NDArray[np.float64]]:
     return [theta[..., i, None] for i in range(_NP)]
-
-
-def pilot_model_frf(
-    theta: ArrayLike, omega: ArrayLike, tau_v1: float = 0.10, tau_v2: float = 6.00
-) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """``Hpe`` and ``Hpx`` of the pilot model for parameter vectors ``theta``, vectorised.
-
-    Parameters
-    ----------
-    theta : array_like, shape (..., 7)
-        Parameters in :data:`~identification.pilot_model.FIT_PARAMETER_NAMES` order.
-    omega : array_like, shape (nf,)
-        Frequencies [rad/s].
-    tau_v1, tau_v2 : float
-        Held vestibular time constants [s], Eq. (19).
-
-    Returns
-    -------
-    Hpe, Hpx : ndarray of complex, shape (..., nf)
-    """
-    th = np.asarray(theta, dtype=float)
-    jw = 1j * np.asarray(omega, dtype=float)
-    Kv, tvl, tv, Km, tm, z, wn = _split(th)
-    hnm = wn**2 / (wn**2 + 2 * z * wn * jw + jw**2)
-    hv = (1 + tau_v1 * jw) / (1 + tau_v2 * jw)
-    hpe = Kv * (1 + tvl * jw) * np.exp(-jw * tv) * hnm
-    hpx = Km * jw**2 * hv * np.exp(-jw * tm) * hnm
-    return hpe, hpx
 
 
 def pilot_model_jacobian(
