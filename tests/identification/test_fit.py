@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
+from identification.errors import MlidError
 from identification.fit import (
     FitSettings,
     PilotModelFit,
@@ -23,6 +25,11 @@ from identification.fit import (
 )
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters, hc_frf
+
+#: Noise-free data of the model itself: the minimum is the truth. The solvers stop on relative
+#: tolerances of 1e-10 on cost and step (FitSettings), which leaves the parameters within
+#: about 1e-10 relative of the minimum; observed 1e-15.
+EXACT_RTOL = 1e-8
 
 #: Relative noise of the synthetic estimates: real and imaginary parts each N(0, (s |H|)^2).
 NOISE = 0.05
@@ -62,14 +69,7 @@ def noisy_estimates(
 
 
 # ------------------------------------------------------------------------------ model
-def test_model_frf_matches_pilot_model_parameters(true_params, omega24):
-    """The vectorised model is the same formula as PilotModelParameters.Hpe/Hpx."""
-    hpe, hpx = pilot_model_frf(true_params.fit_vector(), omega24)
-    # same arithmetic up to operation order: rounding only
-    assert_allclose(hpe, true_params.Hpe(omega24), rtol=1e-13)
-    assert_allclose(hpx, true_params.Hpx(omega24), rtol=1e-13)
-
-
+# (the model FRF itself is checked against python-control in test_pilot_model_frf.py)
 @pytest.mark.parametrize("scale", [1.0, 0.6, 1.7])
 def test_analytic_jacobian_matches_finite_differences(true_params, omega24, scale):
     theta = true_params.fit_vector() * scale
@@ -108,12 +108,11 @@ def test_fit_recovers_table1_at_input_frequencies(true_params, omega24, off_star
         start=off_start,
         settings=FitSettings(multistart=multistart),
     )
-    # noise-free data of the model itself: the minimum is the truth; 0.1 % is the brief's
-    # criterion, the solver reaches ~1e-12
-    assert_allclose(fit.theta, true_params.fit_vector(), rtol=1e-3)
+    assert_allclose(fit.theta, true_params.fit_vector(), rtol=EXACT_RTOL)
     assert fit.converged
     assert fit.settings["weights"] == "unit"
-    assert fit.vaf_Hpe > 99.999 and fit.vaf_Hpx > 99.999
+    # VAF of an exact fit: 100 % up to the rounding of the residual sum
+    assert_allclose([fit.vaf_Hpe, fit.vaf_Hpx], 100.0, atol=1e-9)
 
 
 def test_batch_fit_recovers_table1_on_a_dense_grid(true_params, off_start):
@@ -121,7 +120,7 @@ def test_batch_fit_recovers_table1_on_a_dense_grid(true_params, off_start):
     hpe, hpx = true_params.Hpe(omega), true_params.Hpx(omega)
     for settings in (FitSettings(), FitSettings(multistart=False)):
         fit = fit_pilot_model_batch(omega, hpe[None], hpx[None], start=off_start, settings=settings)
-        assert_allclose(fit.theta[0], true_params.fit_vector(), rtol=1e-3)  # as above
+        assert_allclose(fit.theta[0], true_params.fit_vector(), rtol=EXACT_RTOL)
         assert fit.converged[0]
 
 
@@ -130,14 +129,47 @@ def test_fit_without_start_uses_the_grid(true_params, omega24):
     fit = fit_pilot_model_batch(
         omega24, true_params.Hpe(omega24)[None], true_params.Hpx(omega24)[None]
     )
-    assert_allclose(fit.theta[0], true_params.fit_vector(), rtol=1e-3)
+    assert_allclose(fit.theta[0], true_params.fit_vector(), rtol=EXACT_RTOL)
+    assert fit.settings["n_starts"] == FitSettings().n_refine  # no user start: grid points only
+
+
+#: Pilots unlike Table 1 (other gains, lead, delays, a neuromuscular mode inside, below and
+#: above the default start grid of 6-24 rad/s, other vestibular constants); theta in
+#: FIT_PARAMETER_NAMES order (Kv, tau_vl, tau_v, Km, tau_m, zeta_nm, omega_nm).
+OTHER_PILOTS = [
+    PilotModelParameters(tau_v1=0.2, tau_v2=4.0).with_fit_vector(
+        [0.4, 0.8, 0.2, 0.5, 0.15, 0.6, 8.0]
+    ),
+    PilotModelParameters().with_fit_vector([0.08, 5.0, 0.45, 3.0, 0.4, 0.2, 20.0]),
+    PilotModelParameters().with_fit_vector([1.2, 0.3, 0.12, 0.2, 0.1, 0.9, 30.0]),
+]
+
+
+@pytest.mark.parametrize("pilot", OTHER_PILOTS)
+@pytest.mark.parametrize("omega", [np.geomspace(0.5, 25, 20), np.geomspace(0.2, 10, 15)])
+def test_fit_recovers_pilots_other_than_table1(pilot, omega):
+    """Default settings, no start, another band: the fit does not lean on Table 1."""
+    fit = fit_pilot_model_batch(
+        omega,
+        pilot.Hpe(omega)[None],
+        pilot.Hpx(omega)[None],
+        tau_v1=pilot.tau_v1,
+        tau_v2=pilot.tau_v2,
+    )
+    assert_allclose(fit.theta[0], pilot.fit_vector(), rtol=EXACT_RTOL)
+    assert fit.converged[0]
 
 
 def test_held_vestibular_constants_are_used(true_params, omega24):
     other = dataclasses.replace(true_params, tau_v1=0.2, tau_v2=4.0)
     fit = fit_pilot_model(omega24, other.Hpe(omega24), other.Hpx(omega24), tau_v1=0.2, tau_v2=4.0)
     assert (fit.parameters.tau_v1, fit.parameters.tau_v2) == (0.2, 4.0)
-    assert_allclose(fit.theta, other.fit_vector(), rtol=1e-3)
+    assert_allclose(fit.theta, other.fit_vector(), rtol=EXACT_RTOL)
+    # holding Table 1's constants instead, the same data cannot be fitted exactly: the
+    # residual is of the order of the Hv difference, not of rounding (observed chi^2 13
+    # against 1e-28)
+    table1 = fit_pilot_model(omega24, other.Hpe(omega24), other.Hpx(omega24))
+    assert table1.parameters.tau_v1 == 0.10 and table1.cost > 1.0 > 1e-20 > fit.cost
 
 
 # --------------------------------------------------------------- batch against scipy
@@ -169,10 +201,6 @@ def test_crlb_is_the_spread_of_the_estimates(monte_carlo, true_params):
     fits, _, _ = monte_carlo
     assert fits.converged.all()
     ratio = fits.theta.std(axis=0, ddof=1) / np.sqrt(np.median(fits.crlb, axis=0))
-    print(
-        "std / sqrt(CRLB):",
-        dict(zip(FIT_PARAMETER_NAMES, np.round(ratio, 3).tolist(), strict=True)),
-    )
     # the sample std of 400 draws has a relative std of 1/sqrt(2 * 399) = 3.5 %, and at 5 %
     # noise the problem is close to linear (bias < 1 %): 0.86..1.14 is 4 sigma
     assert_allclose(ratio, 1.0, atol=0.14)
@@ -268,14 +296,38 @@ def test_json_round_trip_and_extra_keys(true_params, omega24):
     d["phase_margin_deg"] = 36.6
     back = PilotModelFit.from_json_dict(json.loads(json.dumps(d)))
     assert back.parameters == fit.parameters
-    assert back.crlb == fit.crlb
-    with pytest.raises(ValueError, match="lacks"):
+    assert back.crlb == fit.crlb and back.cost == fit.cost  # JSON floats round-trip exactly
+    assert back.settings == fit.settings
+    with pytest.raises(MlidError, match="lacks"):
         PilotModelFit.from_json_dict({"parameters": d["parameters"]})
-    batch = fit_pilot_model_batch(
-        omega24, true_params.Hpe(omega24)[None], true_params.Hpx(omega24)[None]
-    )
-    bd = json.loads(json.dumps(batch.to_json_dict()))
-    assert_allclose(bd["parameters"]["tau_v"], [fit.parameters.tau_v], rtol=1e-9)
+
+
+def _strict_loads(text: str):
+    def refuse(name: str):
+        raise AssertionError(f"non-standard JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_writes_nan_as_null_and_reads_it_back(true_params):
+    """One frequency: the information matrix is singular and every bound NaN."""
+    omega = np.array([2.0])
+    batch = fit_pilot_model_batch(omega, true_params.Hpe(omega)[None], true_params.Hpx(omega)[None])
+    assert np.all(np.isnan(batch.crlb))
+    single = batch.run(0)
+    for obj, cls in ((single, PilotModelFit), (batch, PilotModelFitBatch)):
+        text = json.dumps(obj.to_json_dict(), allow_nan=False)  # strict: no NaN token
+        d = _strict_loads(text)
+        assert d["crlb"]["Kv"] in (None, [None])
+        back = cls.from_json_dict(d)
+        if cls is PilotModelFit:
+            assert all(math.isnan(v) for v in back.crlb.values())
+            assert back.parameters == single.parameters
+        else:
+            assert np.all(np.isnan(back.crlb))
+            assert np.array_equal(back.theta, batch.theta)
+            assert np.array_equal(back.converged, batch.converged)
+            assert (back.tau_v1, back.tau_v2) == (batch.tau_v1, batch.tau_v2)
 
 
 def test_fit_of_frequency_response_estimate_dispatches(true_params, omega24):
@@ -288,14 +340,22 @@ def test_fit_of_frequency_response_estimate_dispatches(true_params, omega24):
     assert single.settings["weights"] == "1/std_mag"
 
 
+def _true_crossover(params: PilotModelParameters, response: str) -> tuple[float, float]:
+    """Crossover [rad/s] and phase margin [deg] of ``H Hc`` of the model, by Brent's method."""
+    H = getattr(params, response)
+    wc = brentq(lambda w: abs(H(w) * hc_frf(w)) - 1, 0.3, 5, xtol=1e-14)
+    return wc, 180.0 + np.degrees(np.angle(H(wc) * hc_frf(wc)))
+
+
 def test_fitted_crossovers(true_params, omega24):
-    """Crossovers of a fit to noise-free data equal those of Table 1 (test_metrics has the
-    exact figures: 2.0695 rad/s / 36.60 deg and 1.0598 rad/s)."""
+    """Crossovers of a fit to noise-free data equal those of the true model."""
     fit = fit_pilot_model(omega24, true_params.Hpe(omega24), true_params.Hpx(omega24))
     co = fit.crossovers()
-    assert_allclose(co["Hpe"].omega_c, 2.06948, rtol=1e-5)
-    assert_allclose(co["Hpe"].phase_margin_deg, 36.6047, atol=1e-3)
-    assert_allclose(co["Hpx"].omega_c, 1.05976, rtol=1e-5)
+    for resp in ("Hpe", "Hpx"):
+        wc, pm = _true_crossover(true_params, resp)
+        # the fitted parameters equal the truth to EXACT_RTOL; the crossover moves with them
+        assert_allclose(co[resp].omega_c, wc, rtol=1e-6)
+        assert_allclose(co[resp].phase_margin_deg, pm, atol=1e-5)
     batch = fit_pilot_model_batch(
         omega24, true_params.Hpe(omega24)[None], true_params.Hpx(omega24)[None]
     )
@@ -307,7 +367,10 @@ def test_fitted_crossovers(true_params, omega24):
 
 # --------------------------------------------------------------------------- bad input
 def test_bad_input_is_rejected(true_params, omega24, off_start):
+    """User errors are MlidError (and ValueError), with a message naming the argument."""
     hpe, hpx = true_params.Hpe(omega24), true_params.Hpx(omega24)
+    with pytest.raises(MlidError, match="Hpe must have shape"):
+        fit_pilot_model(omega24, hpe[:-1], hpx)
     with pytest.raises(ValueError, match="Hpe must have shape"):
         fit_pilot_model(omega24, hpe[:-1], hpx)
     with pytest.raises(ValueError, match="Hpe must have shape"):
@@ -357,17 +420,16 @@ def test_crossover_model_is_exact_on_its_own_response():
 
 
 def test_crossover_model_of_table1(true_params):
-    """Near crossover Hpe Hc behaves as K e^{-j w tau} / (j w): over +-10 % of the exact
-    crossover (2.0695 rad/s, 36.60 deg) the model gives it to 0.1 % and 0.1 deg; over one
-    octave each side (1.03-4.14 rad/s) the lead and neuromuscular dynamics bend it to
-    2.097 rad/s and 38.2 deg."""
-    wc = brentq(lambda w: abs(true_params.Hpe(w) * hc_frf(w)) - 1, 0.5, 5, xtol=1e-14)
+    """Near crossover ``Hpe Hc`` behaves as ``K e^{-j w tau} / (j w)``: fitted over +-10 % of
+    the exact crossover (Brent's method on the model), the model gives it back."""
+    wc, pm = _true_crossover(true_params, "Hpe")
     omega = np.geomspace(0.1, 20, 2000)
     L = true_params.Hpe(omega) * hc_frf(omega)
     near = fit_crossover_model(omega, L, band=(0.9 * wc, 1.1 * wc))
+    # a local approximation, not an identity: the lead and neuromuscular dynamics bend |L|
+    # and the phase over the band (observed errors 0.016 % and 0.03 deg); 0.1 % and 0.1 deg
+    # bound that approximation error
     assert_allclose(near.omega_c, wc, rtol=1e-3)
-    assert_allclose(near.phase_margin_deg, 36.6047, atol=0.1)
-    wide = fit_crossover_model(omega, L, band=(0.5 * wc, 2 * wc))
-    assert_allclose([wide.omega_c, wide.phase_margin_deg], [2.097, 38.19], rtol=2e-3)
-    with pytest.raises(ValueError, match="fewer than 2"):
+    assert_allclose(near.phase_margin_deg, pm, atol=0.1)
+    with pytest.raises(MlidError, match="fewer than 2"):
         fit_crossover_model(omega, L, band=(30.0, 40.0))
