@@ -1,13 +1,11 @@
 """Pilots that fly the roll-tracking task: the multichannel pilot model and RL agents.
 
-* :mod:`~agents.pilot_model` -- the multichannel pilot model as a discrete-time controller;
+* :mod:`~agents.pilot_model` -- the multichannel pilot model (Fig. 5, Table 1) as a
+  discrete-time controller, discretised by :mod:`~agents.discretization`;
+* :mod:`~agents.closed_loop` -- poles of the pilot-model loop and its slowest time constant;
 * :mod:`~agents.remnant` -- the remnant of Eq. (21);
-* :mod:`~agents.simulation` -- flying pilots and the Monte Carlo simulation;
-* :mod:`~agents.rl.agent`, :mod:`~agents.rl.limitations` -- RL pilots (stable-baselines3) and
-  human-like limitations;
-* :mod:`~mlid.compare` -- several pilots identified alike and compared side by side;
-* :mod:`~mlid.study`, :mod:`~mlid.report` -- the paper's Monte Carlo study and report;
-* :mod:`~mlid.cli` -- the ``mlid`` command line.
+* :mod:`~agents.simulation` -- flying pilots and the Monte Carlo simulation (Sec. V.A);
+* :mod:`agents.rl` -- RL pilots (stable-baselines3) and human-like limitations.
 
 RL pieces are imported on use (they pull in torch).
 """

@@ -61,10 +61,24 @@ class DelayedFilter:
 
     @property
     def n_states(self) -> int:
+        """Number of states ``ns`` of the recursion."""
         return int(self.Phi.shape[0])
 
     def frf(self, omega: ArrayLike, dt: float) -> NDArray[np.complex128]:
-        """Frequency response of the recursion at ``omega`` [rad/s], ``z = e^{j omega dt}``."""
+        """Frequency response of the recursion at ``z = e^{j omega dt}``.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies [rad/s].
+        dt : float
+            Sample time [s] the recursion was built for.
+
+        Returns
+        -------
+        ndarray of complex, shape of ``omega``
+            The response [output unit / input unit].
+        """
         z = np.exp(1j * np.asarray(omega, dtype=float) * dt)
         out = np.empty(z.shape, dtype=complex)
         eye = np.eye(self.n_states)

@@ -20,6 +20,7 @@ vector environment (observations ``(num_envs, n_obs)``): one set of matrix produ
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,7 +28,76 @@ from numpy.typing import ArrayLike, NDArray
 from agents.discretization import foh_delay_discretize
 from identification.pilot_model import PilotModelParameters
 
-__all__ = ["PilotModelPilot"]
+__all__ = ["DelayedPath", "PilotModelPilot", "PilotModelPolynomials", "pilot_model_polynomials"]
+
+
+@dataclass(frozen=True)
+class DelayedPath:
+    """A continuous path ``num(s) / den(s) * e^{-delay s}``.
+
+    Attributes
+    ----------
+    num, den : ndarray
+        Polynomial coefficients in descending powers of ``s``.
+    delay : float
+        Pure time delay [s].
+    """
+
+    num: NDArray[np.float64]
+    den: NDArray[np.float64]
+    delay: float
+
+
+@dataclass(frozen=True)
+class PilotModelPolynomials:
+    """Fig. 5 as polynomials in ``s``: ``u = Hnm (V e^{-tau_v s} e - M e^{-tau_m s} p)``.
+
+    Attributes
+    ----------
+    visual : DelayedPath
+        ``V = Kv (1 + tau_vl s)`` behind ``tau_v`` [control unit / rad], input the error ``e``.
+    vestibular : DelayedPath
+        ``M = Km s Hv = Km s (1 + tau_v1 s) / (1 + tau_v2 s)`` (Eq. (19)) behind ``tau_m``
+        [control unit / (rad/s)], input the roll rate ``p``.
+    neuromuscular : tuple of ndarray
+        ``(num, den)`` of ``Hnm = omega_nm^2 / (s^2 + 2 zeta_nm omega_nm s + omega_nm^2)``,
+        Eq. (20).
+    """
+
+    visual: DelayedPath
+    vestibular: DelayedPath
+    neuromuscular: tuple[NDArray[np.float64], NDArray[np.float64]]
+
+    def with_neuromuscular(self) -> tuple[DelayedPath, DelayedPath]:
+        """The two paths with ``Hnm`` in each: ``(F_v, F_m)`` of the module docstring."""
+        nm_num, nm_den = self.neuromuscular
+        return tuple(  # type: ignore[return-value]
+            DelayedPath(np.polymul(q.num, nm_num), np.polymul(q.den, nm_den), q.delay)
+            for q in (self.visual, self.vestibular)
+        )
+
+
+def pilot_model_polynomials(params: PilotModelParameters) -> PilotModelPolynomials:
+    """The pilot model of Fig. 5 (Eqs. (19), (20)) as polynomials in ``s``.
+
+    Parameters
+    ----------
+    params : PilotModelParameters
+        Pilot-model parameters (Table 1).
+
+    Returns
+    -------
+    PilotModelPolynomials
+    """
+    p = params
+    wn2 = p.omega_nm**2
+    return PilotModelPolynomials(
+        visual=DelayedPath(np.array([p.tau_vl, 1.0]) * p.Kv, np.array([1.0]), p.tau_v),
+        vestibular=DelayedPath(
+            np.array([p.tau_v1, 1.0, 0.0]) * p.Km, np.array([p.tau_v2, 1.0]), p.tau_m
+        ),
+        neuromuscular=(np.array([wn2]), np.array([1.0, 2 * p.zeta_nm * p.omega_nm, wn2])),
+    )
 
 
 class PilotModelPilot:
@@ -83,16 +153,8 @@ class PilotModelPilot:
         self.num_envs = int(num_envs)
         self._i_e = obs_names.index("e")
         self._i_p = obs_names.index("roll_rate") if "roll_rate" in obs_names else None
-        p = self.params
-        wn2 = p.omega_nm**2
-        hnm_den = [1.0, 2 * p.zeta_nm * p.omega_nm, wn2]
-        visual = foh_delay_discretize(np.array([p.tau_vl, 1.0]) * p.Kv * wn2, hnm_den, p.tau_v, dt)
-        vest = foh_delay_discretize(
-            np.array([p.tau_v1, 1.0, 0.0]) * p.Km * wn2,
-            np.polymul([p.tau_v2, 1.0], hnm_den),
-            p.tau_m,
-            dt,
-        )
+        paths = pilot_model_polynomials(self.params).with_neuromuscular()
+        visual, vest = (foh_delay_discretize(q.num, q.den, q.delay, dt) for q in paths)
         self.visual, self.vestibular = visual, vest
         nv, nm = visual.n_states, vest.n_states
         self._Phi = np.zeros((nv + nm, nv + nm))
@@ -142,7 +204,19 @@ class PilotModelPilot:
             self._remnant = np.ascontiguousarray(n)
 
     def control(self, obs: ArrayLike) -> NDArray[np.float64]:
-        """Control signal ``u`` [control unit] for observation(s) ``obs``; shape ``(num_envs,)``."""
+        """Control signal ``u`` [control unit] for the observation(s) of one step.
+
+        Parameters
+        ----------
+        obs : array_like, shape (n_obs,) or (num_envs, n_obs)
+            The environment's observations in ``obs_names`` order (``e`` [rad], ``roll_rate``
+            [rad/s], ...).
+
+        Returns
+        -------
+        ndarray, shape (num_envs,)
+            ``u`` [control unit], the remnant of this step included.
+        """
         o = np.asarray(obs, dtype=float)
         if o.ndim == 1:
             o = o[None, :]
@@ -180,17 +254,38 @@ class PilotModelPilot:
         return u
 
     def __call__(self, obs: ArrayLike) -> NDArray[np.float64]:
-        """Normalised action ``u / max_control``: ``(1,)`` for one env, else ``(num_envs, 1)``."""
+        """Normalised action ``u / max_control`` for the observation(s) of one step.
+
+        Parameters
+        ----------
+        obs : array_like, shape (n_obs,) or (num_envs, n_obs)
+            As for :meth:`control`.
+
+        Returns
+        -------
+        ndarray
+            ``(1,)`` for one env's observation, else ``(num_envs, 1)`` [-].
+        """
         u = self.control(obs)
         u /= self.max_control
         return u.reshape(-1, 1) if np.ndim(obs) > 1 else u.reshape(1)
 
     # ------------------------------------------------------ frequency domain
     def frf(self, omega: ArrayLike) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """``(Hpe, Hpx)`` of the *discrete* pilot at ``omega`` [rad/s] (for the known-answer tests).
+        """``(Hpe, Hpx)`` of the *discrete* pilot (for the known-answer tests).
 
         ``Hpx`` uses ``p = j omega x``, which holds for the sampled roll rate of the ZOH plant
         up to its (negligible) image components.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies [rad/s].
+
+        Returns
+        -------
+        Hpe, Hpx : ndarray of complex
+            [control unit / rad].
         """
         w = np.asarray(omega, dtype=float)
         return self.visual.frf(w, self.dt), 1j * w * self.vestibular.frf(w, self.dt)

@@ -26,7 +26,18 @@ _WARMUP = 10.0
 
 
 def remnant_filter(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Discrete ``(b, a)`` of Eq. (21) (zero-order hold) at sample time ``dt`` [s]."""
+    """Discrete ``(b, a)`` of Eq. (21) (zero-order hold).
+
+    Parameters
+    ----------
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    b, a : ndarray
+        Numerator and denominator in powers of ``z^-1`` (``scipy.signal.lfilter`` form).
+    """
     b, a, _ = scipy.signal.cont2discrete((REMNANT_NUM, REMNANT_DEN), dt, method="zoh")
     return np.asarray(b, dtype=float).ravel(), np.asarray(a, dtype=float).ravel()
 

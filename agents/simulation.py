@@ -2,22 +2,29 @@
 
 :func:`record` flies any policy through the native vector environment and keeps the
 measurement window. :func:`simulate_pilot_model` is the Monte Carlo workhorse for the pilot
-model, built on two facts of the linear loop:
+model (Sec. V.A of the seed paper), built on two facts of the linear loop:
 
-* **Periodic steady state.** The slowest closed-loop mode has a time constant of about 6 s
-  (the semicircular-canal lag ``tau_v2``), so after the experiment's 8.08 s run-in a noise-free
-  run still carries a transient of several percent at the input frequencies. With
-  ``steady_state=True`` (the default) the deterministic, forcing-driven part of every run is
-  flown once with the run-in extended by whole forcing periods until the transient is below
-  ``1e-9`` of the signal (``e^{-t/6 s}``), which puts the window in the periodic steady state
-  without changing the forcing-function phases in it.
+* **Periodic steady state.** The slowest closed-loop mode decays slowly: its time constant
+  ``T`` (:func:`agents.closed_loop.slowest_time_constant`; 5.86 s for Table 1, set by the
+  semicircular-canal lag ``tau_v2 = 6 s``) leaves a noise-free run flown from rest with a
+  transient of several percent at the input frequencies after the experiment's 8.08 s
+  run-in. With ``steady_state=True`` (the default) the deterministic, forcing-driven part of
+  every run is flown once with the run-in extended by whole forcing periods until the
+  transient ``e^{-t/T}`` is below ``1e-9`` (:func:`steady_state_run_in`), which puts the
+  window in the periodic steady state without changing the forcing-function phases in it.
 * **Superposition.** With the action inside its bounds the loop is linear, so every signal of
   a run is ``deterministic part + g * remnant response``. The remnant response of each run is
   flown with the forcing functions set to zero and a unit-scale remnant; the gain ``g`` of
   each run then follows in closed form from ``var(g n0) = r var(u_f + g u_n0)`` over the
   measurement window (``var(u)`` includes the remnant's own closed-loop contribution, as
-  TASK_SPEC asks), so every run has exactly ``var(n) / var(u) = r``. The test suite checks
-  that the superposed signals equal a literal flight of the same run to rounding error.
+  Sec. V.A has it: "the total power of the remnant signal is scaled to 10% of the power of the
+  pilot control signal u"), so every run has exactly ``var(n) / var(u) = r``. The test suite
+  checks that the superposed signals equal a literal flight of the same run to rounding error.
+
+Lead times derived from ``T`` (the remnant flight's settling, :func:`noise_settle_time`, and
+the impulse-response length of :func:`ensemble_remnant_gain`) are rounded up to whole
+multiples of :data:`LEAD_TIME_STEP` (10 s); for Table 1 that gives the 20 s and 60 s these
+steps have always used.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
+from agents.closed_loop import slowest_time_constant
 from agents.pilot_model import PilotModelPilot
 from agents.remnant import remnant_filter, unit_remnant
 from identification.episode import SIGNALS, Episode
@@ -41,22 +49,30 @@ from mlid_env.task import TrackingTask
 from mlid_env.vector import RollTrackingVectorEnv
 
 __all__ = [
+    "LEAD_TIME_STEP",
+    "NOISE_TOLERANCE",
+    "STEADY_STATE_TOLERANCE",
     "RemnantRatioError",
+    "deterministic_part",
     "ensemble_remnant_gain",
     "iter_pilot_model_chunks",
+    "noise_settle_time",
     "record",
     "remnant_gains",
     "simulate_pilot_model",
     "steady_state_run_in",
 ]
 
-#: Time constant of the slowest closed-loop mode with Table 1 parameters [s] (tau_v2).
-SLOWEST_TIME_CONSTANT = 6.0
-#: E var(n) / E var(u_n) of Table 1's loop: the largest remnant ratio r (definition "n").
-EXPECTED_REACH = 0.36
-#: Extra settling of the remnant flight before the window with ``steady_state`` [s]: the
-#: variance transient of the 6 s mode decays as e^{-2 t / 6 s}, 1e-4 after 28 s in all.
-NOISE_SETTLE = 20.0
+#: Transient of the slowest mode left at the window's start by the steady-state run-in,
+#: relative to its size from rest (``e^{-t/T}``).
+STEADY_STATE_TOLERANCE = 1e-9
+#: Variance transient of the slowest mode left at the window's start in the remnant flight
+#: with ``steady_state`` (``e^{-2 t/T}``; without the extra settling it is ~2 % after 8.08 s).
+NOISE_TOLERANCE = 1e-4
+#: Lead times derived from the slowest time constant are rounded up to multiples of this [s].
+LEAD_TIME_STEP = 10.0
+#: Time constants of the slowest mode in the impulse response of :func:`ensemble_remnant_gain`.
+_IMPULSE_TIME_CONSTANTS = 10.0
 
 
 class RemnantRatioError(InputError):
@@ -140,11 +156,71 @@ def record(
     )
 
 
-def steady_state_run_in(task: TrackingTask, tolerance: float = 1e-9) -> float:
-    """``task.run_in`` plus whole periods, long enough for ``e^{-t/6 s} < tolerance`` [s]."""
-    need = -np.log(tolerance) * SLOWEST_TIME_CONSTANT
+def _round_up(t: float, step: float = LEAD_TIME_STEP) -> float:
+    """``t`` [s] rounded up to a whole multiple of ``step`` [s] (0 for ``t <= 0``)."""
+    return step * max(0, int(np.ceil(t / step)))
+
+
+def steady_state_run_in(
+    task: TrackingTask,
+    tolerance: float = STEADY_STATE_TOLERANCE,
+    *,
+    params: PilotModelParameters | None = None,
+) -> float:
+    """``task.run_in`` plus whole forcing periods, long enough for ``e^{-t/T} < tolerance``.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The condition (its run-in [s], forcing period [s] and plant gain ``Kc``).
+    tolerance : float
+        Transient of the slowest mode left at the window's start, relative to its size from
+        rest.
+    params : PilotModelParameters, optional
+        The pilot, whose loop sets the slowest time constant ``T``
+        (:func:`~agents.closed_loop.slowest_time_constant`); Table 1 by default.
+
+    Returns
+    -------
+    float
+        The run-in [s]: 8.08 s + 2 x 81.92 s for Table 1 and the paper's task
+        (``T = 5.86`` s needs 121 s).
+    """
+    need = -np.log(tolerance) * slowest_time_constant(params, task.Kc)
     periods = max(0, int(np.ceil((need - task.run_in) / task.target.period)))
     return task.run_in + periods * task.target.period
+
+
+def noise_settle_time(
+    task: TrackingTask,
+    tolerance: float = NOISE_TOLERANCE,
+    *,
+    params: PilotModelParameters | None = None,
+) -> float:
+    """Extra settling of the remnant flight before its run-in [s] (``steady_state=True``).
+
+    The remnant flight starts from rest, so the closed-loop variance of the remnant response
+    approaches its stationary value as ``1 - e^{-2 t/T}``; the flight is started early enough
+    that ``e^{-2 t/T} <= tolerance`` at the window's start, the lead rounded up to whole
+    :data:`LEAD_TIME_STEP`.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The condition (its run-in [s] and plant gain ``Kc``).
+    tolerance : float
+        Relative variance transient left at the window's start.
+    params : PilotModelParameters, optional
+        The pilot, whose loop sets ``T``; Table 1 by default.
+
+    Returns
+    -------
+    float
+        The extra settling [s]: 20 s for Table 1 and the paper's 8.08 s run-in (27.0 s are
+        needed in all).
+    """
+    need = -np.log(tolerance) / 2 * slowest_time_constant(params, task.Kc)
+    return _round_up(need - task.run_in)
 
 
 def _column_var(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -162,16 +238,32 @@ def remnant_gains(
 ) -> NDArray[np.float64]:
     """Per-run remnant gains ``g`` that set the remnant power ratio exactly in every run.
 
-    ``u_f`` is the deterministic control ``(samples,)``; ``u_n0`` and ``n0`` are the unit
-    remnant responses, time-major ``(samples, runs)``. With ``u = u_f + g u_n0`` (window
-    variances, means removed):
+    With ``u = u_f + g u_n0`` (window variances, means removed):
 
-    * ``definition="n"``: ``var(g n0) = r var(u)`` (TASK_SPEC, Sec. V.A: "the total power of
-      the remnant signal is scaled to 10 % of the power of the pilot control signal u");
+    * ``definition="n"``: ``var(g n0) = r var(u)`` (Sec. V.A: "the total power of the remnant
+      signal is scaled to 10% of the power of the pilot control signal u");
       solves ``a g^2 + b g + c = 0`` with ``a = var(n0) - r var(u_n0)``,
       ``b = -2 r cov(u_f, u_n0)``, ``c = -r var(u_f)``.
-    * ``definition="contribution"``: ``var(g u_n0) = r var(u)`` (Sec. V.B.6: "10 % of the power
+    * ``definition="contribution"``: ``var(g u_n0) = r var(u)`` (Sec. V.B.6: "10% of the power
       of the control signal is contributed by the remnant"); ``a = (1 - r) var(u_n0)``.
+
+    Parameters
+    ----------
+    u_f : ndarray, shape (samples,)
+        Deterministic (forcing-driven) control over the window [control unit].
+    u_n0 : ndarray, shape (samples, runs)
+        Closed-loop control response to the unit remnant, time-major [control unit].
+    n0 : ndarray, shape (samples, runs)
+        The unit remnant itself over the window, time-major [control unit].
+    r : float
+        Remnant power ratio, in [0, 1).
+    definition : {"n", "contribution"}
+        Which power the ratio sets (see above).
+
+    Returns
+    -------
+    ndarray, shape (runs,)
+        The gains ``g`` [-], > 0.
 
     Raises
     ------
@@ -188,18 +280,26 @@ def remnant_gains(
         var_n0 = _column_var(n0)
         a = var_n0 - r * var_un
         if np.any(a <= 0):
-            reach = float(np.min(var_n0 / var_un))
+            reach = var_n0 / var_un
             raise RemnantRatioError(
                 f"remnant ratio r={r} is not reachable in every run: the remnant's own "
-                f"closed-loop response limits var(n)/var(u) to {reach:.3f} in the worst run "
-                f"(about {EXPECTED_REACH:.2f} on average). Use remnant_scaling='ensemble' for "
-                "r below that average, or remnant_definition='contribution'"
+                f"closed-loop response limits var(n)/var(u) to {np.min(reach):.3f} in the worst "
+                f"run (about {np.mean(reach):.2f} on average over these runs). Use "
+                "remnant_scaling='ensemble' for r below that average, or "
+                "remnant_definition='contribution'"
             )
     else:
         a = (1.0 - r) * var_un
     b = -2 * r * (uf @ u_n0) / uf.size  # uf has zero mean: no need to centre u_n0
     c = -r * np.mean(uf**2)
     return (-b + np.sqrt(b**2 - 4 * a * c)) / (2 * a)
+
+
+def _quiet(task: TrackingTask, **changes: Any) -> TrackingTask:
+    """``task`` with both forcing functions at zero (and ``changes`` applied)."""
+    return dataclasses.replace(
+        task, target=task.target.scaled(0.0), disturbance=task.disturbance.scaled(0.0), **changes
+    )
 
 
 def ensemble_remnant_gain(
@@ -214,21 +314,41 @@ def ensemble_remnant_gain(
     The expected window variances of the unit remnant ``n0`` and of its closed-loop
     response ``u_n0`` are the sums of squares of their impulse responses to the white noise
     ``n_w``: the remnant filter's and the one recorded by flying the pilot (with the remnant
-    filter's impulse response as its remnant) through the environment with zero forcing for
-    60 s (the slowest mode, 6 s, has decayed by e^-10). The cross term averages to zero.
+    filter's impulse response as its remnant) through the environment with zero forcing.
+    Both are taken over 10 time constants of the slowest mode (e^-10 left), rounded up to
+    whole :data:`LEAD_TIME_STEP` (60 s for Table 1). The cross term averages to zero.
+
+    Parameters
+    ----------
+    det_u : ndarray
+        Deterministic (forcing-driven) control over the window [control unit].
+    task : TrackingTask
+        The condition (sample time [s], forcing period [s], plant gain).
+    pilot : PilotModelPilot
+        The pilot, one env.
+    r : float
+        Remnant power ratio, in [0, 1).
+    definition : {"n", "contribution"}
+        Which power the ratio sets (see :func:`remnant_gains`).
+
+    Returns
+    -------
+    float
+        The gain [-].
+
+    Raises
+    ------
+    RemnantRatioError
+        If ``r`` is beyond ``E var(n) / E var(u_n)`` (``definition="n"``).
     """
+    length = _round_up(_IMPULSE_TIME_CONSTANTS * slowest_time_constant(pilot.params, task.Kc))
     b_f, a_f = remnant_filter(task.dt)
-    steps = round(60.0 / task.dt)
+    steps = round(length / task.dt)
     impulse = np.zeros(steps)
     impulse[0] = 1.0
     h_n = scipy.signal.lfilter(b_f, a_f, impulse)
-    quiet = dataclasses.replace(
-        task,
-        target=task.target.scaled(0.0),
-        disturbance=task.disturbance.scaled(0.0),
-        run_in=0.0,
-        measurement_time=task.target.period * np.ceil(60.0 / task.target.period),
-    )
+    period = task.target.period
+    quiet = _quiet(task, run_in=0.0, measurement_time=period * np.ceil(length / period))
     h_n = np.r_[h_n, np.zeros(quiet.total_steps - steps)]
     h = record(quiet, pilot, 1, reset=lambda: pilot.reset(h_n))
     var_n0 = float(np.sum(h_n**2))
@@ -244,7 +364,9 @@ def ensemble_remnant_gain(
     return float(np.sqrt(r * var_uf / a))
 
 
-def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
+def _check_args(
+    runs: Any, remnant_ratio: Any, chunk_size: Any, remnant_scaling: Any, remnant_definition: Any
+) -> None:
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ValueError(f"runs must be a positive integer; got {runs!r}")
     if isinstance(remnant_ratio, bool) or not isinstance(remnant_ratio, (int, float, np.floating)):
@@ -257,6 +379,20 @@ def _check_args(runs: Any, remnant_ratio: Any, chunk_size: Any) -> None:
         or chunk_size < 1
     ):
         raise ValueError(f"chunk_size must be a positive integer; got {chunk_size!r}")
+    if remnant_scaling not in ("per-run", "ensemble"):
+        raise ValueError(
+            f"remnant_scaling must be 'per-run' or 'ensemble'; got {remnant_scaling!r}"
+        )
+    if remnant_definition not in ("n", "contribution"):
+        raise ValueError(
+            f"remnant_definition must be 'n' or 'contribution'; got {remnant_definition!r}"
+        )
+
+
+def _pilot(params: PilotModelParameters, task: TrackingTask, runs: int) -> PilotModelPilot:
+    return PilotModelPilot(
+        params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=runs
+    )
 
 
 @functools.lru_cache(maxsize=8)
@@ -266,12 +402,39 @@ def deterministic_part(
     """The noise-free run of the pilot model (one run), in the periodic steady state or not.
 
     Cached per process: a Monte Carlo study asks for it once per chunk.
+
+    Parameters
+    ----------
+    params : PilotModelParameters
+        The pilot.
+    task : TrackingTask
+        The condition (with ``motion_cues=True``).
+    steady_state : bool
+        Fly :func:`steady_state_run_in` instead of the task's run-in from rest.
     """
-    det_task = dataclasses.replace(task, run_in=steady_state_run_in(task)) if steady_state else task
-    pilot = PilotModelPilot(
-        params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=1
-    )
-    return record(det_task, pilot, 1, reset=pilot.reset)
+    run_in = steady_state_run_in(task, params=params) if steady_state else task.run_in
+    pilot = _pilot(params, task, 1)
+    return record(dataclasses.replace(task, run_in=run_in), pilot, 1, reset=pilot.reset)
+
+
+def _superpose(
+    det: Episode, rows: dict[str, NDArray[np.float64]], g: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]]:
+    """Signals ``(runs, samples)`` of ``det + g * remnant response`` (``rows``, time-major).
+
+    ``rows`` is scaled and shifted in place; ``ft`` and ``fd`` (zero in the remnant flight)
+    are the deterministic part's, shared as read-only broadcast views (no copies).
+    """
+    out = {}
+    for name, arr in rows.items():
+        arr *= g
+        if name != "n":
+            arr += getattr(det, name)[0][:, None]
+        out[name] = arr.T
+    b, nm = g.size, det.n_samples
+    for name in ("ft", "fd"):
+        out[name] = np.broadcast_to(getattr(det, name), (b, nm))
+    return out
 
 
 def iter_pilot_model_chunks(
@@ -289,104 +452,8 @@ def iter_pilot_model_chunks(
     """Monte Carlo runs of the pilot model, yielded as episodes of at most ``chunk_size`` runs.
 
     Memory stays at one chunk (about ``6 * chunk_size * samples * 8`` bytes plus the remnant),
-    whatever ``runs`` is. The arguments are those of :func:`simulate_pilot_model`; the chunks
-    concatenated are exactly its result. Each chunk's arrays are fresh (not reused).
-    """
-    _check_args(runs, remnant_ratio, chunk_size)
-    if remnant_scaling not in ("per-run", "ensemble"):
-        raise ValueError(
-            f"remnant_scaling must be 'per-run' or 'ensemble'; got {remnant_scaling!r}"
-        )
-    if remnant_definition not in ("n", "contribution"):
-        raise ValueError(
-            f"remnant_definition must be 'n' or 'contribution'; got {remnant_definition!r}"
-        )
-    params = params if params is not None else PilotModelParameters()
-    task = dataclasses.replace(task if task is not None else TrackingTask(), motion_cues=True)
-    if task.random_phases:
-        raise ValueError(
-            "the pilot-model Monte Carlo flies identical forcing functions in every run; "
-            "random_phases must be False"
-        )
-
-    def pilot_for(b: int) -> PilotModelPilot:
-        return PilotModelPilot(
-            params, dt=task.dt, obs_names=task.obs_names, max_control=task.max_control, num_envs=b
-        )
-
-    # 1. Deterministic part, one run (cached: identical for every chunk of a study).
-    det = deterministic_part(params, task, steady_state)
-    meta = {
-        "pilot": "pilot_model",
-        "params": params.to_dict(),
-        "remnant_ratio": float(remnant_ratio),
-        "seed": list(seed) if isinstance(seed, Sequence) else seed,
-        "steady_state": bool(steady_state),
-        "remnant_scaling": remnant_scaling,
-        "remnant_definition": remnant_definition,
-        "run_in": task.run_in,
-        "dt": task.dt,
-    }
-    nm = task.measurement_steps
-    g_common = None
-    if remnant_scaling == "ensemble" and remnant_ratio > 0:
-        g_common = ensemble_remnant_gain(
-            det.u, task, pilot_for(1), remnant_ratio, remnant_definition
-        )
-    # 2. Remnant response per run with zero forcing, then 3. the exact per-run scaling.
-    # With steady_state the remnant response is flown NOISE_SETTLE s longer before the
-    # window, so it too is stationary there (the slow 6 s mode would leave the remnant's
-    # closed-loop variance ~2 % low after 8.08 s); from rest the experiment's run-in is kept.
-    quiet = dataclasses.replace(
-        task,
-        target=task.target.scaled(0.0),
-        disturbance=task.disturbance.scaled(0.0),
-        run_in=task.run_in + (NOISE_SETTLE if steady_state else 0.0),
-    )
-    rng = np.random.default_rng(seed)
-    for start in range(0, runs, chunk_size):
-        b = min(chunk_size, runs - start)
-        if remnant_ratio == 0:
-            sig = {name: np.repeat(getattr(det, name), b, axis=0) for name in SIGNALS}
-            _check_bounds(sig["u"], task.max_control)
-            yield dataclasses.replace(det, n=np.zeros((b, nm)), metadata=meta, **sig)
-            continue
-        n0 = unit_remnant(rng, b, quiet.total_steps, task.dt)
-        pilot = pilot_for(b)
-        # The forcing functions are zero in this flight: ft and fd of every run are the
-        # deterministic part's, shared as read-only broadcast views (no copies).
-        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
-        rows["n"] = n0[quiet.run_in_steps : quiet.run_in_steps + nm]
-        if g_common is None:
-            g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
-        else:
-            g = np.full(b, g_common)
-        out = {}
-        for name, arr in rows.items():  # in place: time-major, scaled and shifted
-            arr *= g
-            if name != "n":
-                arr += getattr(det, name)[0][:, None]
-            out[name] = arr.T
-        for name in ("ft", "fd"):
-            out[name] = np.broadcast_to(getattr(det, name), (b, nm))
-        _check_bounds(out["u"], task.max_control)
-        yield dataclasses.replace(det, metadata=meta, **out)
-
-
-def simulate_pilot_model(
-    runs: int = 1,
-    *,
-    params: PilotModelParameters | None = None,
-    task: TrackingTask | None = None,
-    remnant_ratio: float = 0.1,
-    seed: int | Sequence[int] | None = 0,
-    steady_state: bool = True,
-    chunk_size: int = 2000,
-    progress: bool = False,
-    remnant_scaling: str = "per-run",
-    remnant_definition: str = "n",
-) -> Episode:
-    """Monte Carlo runs of the pilot model in the roll-tracking loop (Sec. V.A).
+    whatever ``runs`` is. The chunks concatenated are exactly :func:`simulate_pilot_model`'s
+    result for the same arguments. Each chunk's arrays are fresh (not reused).
 
     Parameters
     ----------
@@ -404,41 +471,99 @@ def simulate_pilot_model(
         Seed of the remnant generator (``numpy.random.default_rng``); a sequence such as
         ``[study_seed, chunk_index]`` gives independent streams for parallel chunks.
     steady_state : bool
-        Start the deterministic part in the periodic steady state (see module docstring);
+        Start the deterministic part in the periodic steady state and let the remnant
+        response settle for :func:`noise_settle_time` more (see module docstring);
         ``False`` flies the task's own run-in from rest, as the experiment does.
     chunk_size : int
-        Runs flown at once; see :func:`iter_pilot_model_chunks` to process chunk by chunk.
-    progress : bool
-        Show a tqdm progress bar over runs.
+        Runs flown at once.
     remnant_scaling : {"per-run", "ensemble"}
         ``"per-run"``: every run has exactly the ratio ``r`` (:func:`remnant_gains`);
         ``"ensemble"``: one gain for all runs so that the *expected* variances have the ratio
         (:func:`ensemble_remnant_gain`), the runs scatter around it.
     remnant_definition : {"n", "contribution"}
-        ``"n"``: ``var(n) = r var(u)`` (TASK_SPEC; reachable only for ``r`` below about 0.36
+        ``"n"``: ``var(n) = r var(u)`` (Sec. V.A; reachable only for ``r`` below about 0.36
         with Table 1, since the loop amplifies the remnant near 4 rad/s);
         ``"contribution"``: ``var(u_n) = r var(u)``, the share of the control power the
         remnant contributes (the paper's reading in Sec. V.B.6), reachable for any ``r < 1``.
+
+    Yields
+    ------
+    Episode
+        Signals ``(b, samples)`` of the measurement window, remnant ``n`` included.
+    """
+    _check_args(runs, remnant_ratio, chunk_size, remnant_scaling, remnant_definition)
+    params = params if params is not None else PilotModelParameters()
+    task = dataclasses.replace(task if task is not None else TrackingTask(), motion_cues=True)
+    if task.random_phases:
+        raise ValueError(
+            "the pilot-model Monte Carlo flies identical forcing functions in every run; "
+            "random_phases must be False"
+        )
+    # 1. Deterministic part, one run (cached: identical for every chunk of a study).
+    det = deterministic_part(params, task, steady_state)
+    meta = {
+        "pilot": "pilot_model",
+        "params": params.to_dict(),
+        "remnant_ratio": float(remnant_ratio),
+        "seed": list(seed) if isinstance(seed, Sequence) else seed,
+        "steady_state": bool(steady_state),
+        "remnant_scaling": remnant_scaling,
+        "remnant_definition": remnant_definition,
+        "run_in": task.run_in,
+        "dt": task.dt,
+    }
+    nm = task.measurement_steps
+    g_common = None
+    if remnant_scaling == "ensemble" and remnant_ratio > 0:
+        g_common = ensemble_remnant_gain(
+            det.u, task, _pilot(params, task, 1), remnant_ratio, remnant_definition
+        )
+    # 2. Remnant response per run with zero forcing, then 3. the exact per-run scaling. With
+    # steady_state the remnant response settles longer before the window, so it too is
+    # stationary there; from rest the experiment's run-in is kept.
+    settle = noise_settle_time(task, params=params) if steady_state else 0.0
+    quiet = _quiet(task, run_in=task.run_in + settle)
+    rng = np.random.default_rng(seed)
+    for start in range(0, runs, chunk_size):
+        b = min(chunk_size, runs - start)
+        if remnant_ratio == 0:
+            sig = {name: np.repeat(getattr(det, name), b, axis=0) for name in SIGNALS}
+            _check_bounds(sig["u"], task.max_control)
+            yield dataclasses.replace(det, n=np.zeros((b, nm)), metadata=meta, **sig)
+            continue
+        n0 = unit_remnant(rng, b, quiet.total_steps, task.dt)
+        pilot = _pilot(params, task, b)
+        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
+        rows["n"] = n0[quiet.run_in_steps : quiet.run_in_steps + nm]
+        if g_common is None:
+            g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
+        else:
+            g = np.full(b, g_common)
+        out = _superpose(det, rows, g)
+        _check_bounds(out["u"], task.max_control)
+        yield dataclasses.replace(det, metadata=meta, **out)
+
+
+def simulate_pilot_model(runs: int = 1, *, progress: bool = False, **options: Any) -> Episode:
+    """Monte Carlo runs of the pilot model in the roll-tracking loop (Sec. V.A), as one episode.
+
+    Parameters
+    ----------
+    runs : int
+        Number of runs.
+    progress : bool
+        Show a tqdm progress bar over runs.
+    **options
+        The keyword arguments of :func:`iter_pilot_model_chunks`: ``params``, ``task``,
+        ``remnant_ratio`` (0.1), ``seed`` (0), ``steady_state`` (True), ``chunk_size``
+        (2000), ``remnant_scaling`` ("per-run") and ``remnant_definition`` ("n").
 
     Returns
     -------
     Episode
         Signals ``(runs, samples)`` of the measurement window, remnant ``n`` included.
     """
-    _check_args(runs, remnant_ratio, chunk_size)
-    chunks = iter_pilot_model_chunks(
-        runs,
-        params=params,
-        task=task,
-        remnant_ratio=remnant_ratio,
-        seed=seed,
-        steady_state=steady_state,
-        chunk_size=chunk_size,
-        remnant_scaling=remnant_scaling,
-        remnant_definition=remnant_definition,
-    )
-    if runs <= chunk_size and not progress:
-        return next(chunks)
+    chunks = iter_pilot_model_chunks(runs, **options)
     bar = None
     if progress:
         from tqdm.auto import tqdm

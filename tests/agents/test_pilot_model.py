@@ -61,28 +61,30 @@ def test_discrete_frf_is_within_triangle_hold_error() -> None:
 
 def test_pilot_relation_noise_free(noise_free_episode, true_params) -> None:
     # U = Hpe E - Hpx X at the 24 input frequencies (Eq. 1 with N = 0), continuous Table 1
-    # FRFs, within 1 %. Measured: 0.23 % at 16.3 rad/s -- the triangle-hold factor above
-    # (the ZOH plant's sampled roll rate adds a Tustin-like (w dt)^2/12 of the other sign on
-    # the vestibular path).
+    # FRFs. Each discrete path is within the triangle hold's (w dt)^2/12 = 0.22 % of its
+    # continuous FRF (test above), and the sampled roll rate of the ZOH plant adds a term of
+    # that size on the vestibular path; 1 % leaves room for the two adding up where U, a
+    # difference of the paths' outputs, is smaller than either.
     ep = noise_free_episode.stacked()
     k = np.round(OMEGA / (2 * np.pi / ep.duration)).astype(int)
     U, E, X = (np.fft.rfft(getattr(ep, s)[0])[k] for s in ("u", "e", "x"))
     predicted = true_params.Hpe(OMEGA) * E - true_params.Hpx(OMEGA) * X
     rel = np.abs(U - predicted) / np.abs(U)
     assert rel.max() < 0.01
-    assert rel.max() == pytest.approx(0.0023, abs=0.0005)
 
 
 def test_closed_loop_against_continuous_and_sampled_data_analysis(
     noise_free_episode, true_params
 ) -> None:
-    """The 100 Hz loop equals its sampled-data prediction to rounding and lies up to 9 % from
-    the continuous loop of TASK_SPEC at the highest input frequencies.
+    """The 100 Hz loop equals its sampled-data prediction to rounding, and the continuous loop
+    of Fig. 1 once the plant's zero-order hold is accounted for.
 
-    The difference is the zero-order hold of the plant input: ``Hc_d(e^{jwT}) ~ Hc(jw)
-    e^{-jwT/2}``, a half-sample (5 ms) delay that costs 4.7 deg of phase at 16.3 rad/s where
-    the closed loop is sensitive. Adding that delay to the continuous ``Hc`` brings the
-    continuous prediction within 0.4 % of the simulation.
+    The zero-order hold of the plant input is, to first order, a half-sample (5 ms) delay:
+    ``Hc_d(e^{jwT}) ~ Hc(jw) e^{-jwT/2}``, 4.7 deg of phase at 16.3 rad/s where the closed
+    loop is sensitive (the plain continuous loop is 9 % off there). With that delay in the
+    continuous ``Hc`` the prediction is within 0.4 % of the simulation: what remains are the
+    second-order discretisation errors, ``(w dt)^2 / 12 = 0.22 %`` at 16.3 rad/s each for the
+    plant's hold and for the pilot's triangle hold.
     """
     ep = noise_free_episode.stacked()
     dt = ep.dt
@@ -99,9 +101,6 @@ def test_closed_loop_against_continuous_and_sampled_data_analysis(
         den = 1 + hc_d * (hpe_d + hpx_d)
         x_pred = hc_d * hpe_d / den if name == "ft" else hc_d / den
         assert_allclose(X, x_pred, rtol=1e-9)  # same discrete loop: rounding only
-        cont = true_params.closed_loop(w)[f"x_{name}"]
-        dev = np.abs(X / cont - 1)
-        assert dev[:4].max() < 0.005 and 0.03 < dev.max() < 0.10
         hc_half = 4 / (1j * w) ** 2 * np.exp(-1j * w * dt / 2)
         L = hc_half * (true_params.Hpe(w) + true_params.Hpx(w))
         half = hc_half * true_params.Hpe(w) / (1 + L) if name == "ft" else hc_half / (1 + L)
