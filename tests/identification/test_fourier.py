@@ -1,26 +1,34 @@
 """Fourier-coefficient identification (seed paper Sec. III) against known answers.
 
-* Noise free, exactly periodic signals built from the analytic closed loop: the DFT is exact,
-  so FC must equal Eq. (3) evaluated on the interpolated analytic closed-loop responses, and
-  its only error against the true ``Hpe``, ``Hpx`` is the interpolation error, whose size the
-  module docstring of :mod:`identification.fourier` quantifies.
+* Noise free, exactly periodic signals of the continuous loop (the ``periodic_loop`` fixture:
+  the loop solved bin by bin): the DFT is exact, so FC must equal Eq. (3) evaluated on the
+  closed-loop responses interpolated by an independent implementation (scipy) of each scheme;
+  its error against the true ``Hpe``, ``Hpx`` is then the interpolation error alone.
 * The discretely simulated noise-free fixture: Eq. (1) holds with the true responses to the
   pilot's discretisation error; FC differs from the analytic case by the interpolation of a
   slightly different (sampled-data) closed loop.
-* The paper's remnant (300 runs, r = 0.1): analytic standard deviations (Eqs. 5, 7, 11) and
-  bias (Eqs. 4, 6) against the Monte Carlo spread of the per-run estimates.
+* A periodic white remnant (300 runs of the same fixture): every assumption behind Eqs.
+  (4)-(10) holds by construction, so the analytic bias, variance and phase variance must match
+  the Monte Carlo spread to within what 300 runs resolve.
+* The paper's remnant on the simulated loop (300 runs, r = 0.1): how far the same equations
+  hold where the simulator departs from those assumptions (the limits the module docstring of
+  :mod:`identification.fourier_uncertainty` names).
 * Every bad input named in the module's contract, with its message.
+
+Figures our code once produced (maximum interpolation errors) are pinned apart, in
+``tests/regression/test_fourier_regression.py``.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import quad
-from scipy.interpolate import interp1d
+from scipy.interpolate import CubicSpline, interp1d
 
 from agents.pilot_model import PilotModelPilot
 from identification import Episode, Multisine, PilotModelParameters
@@ -40,42 +48,14 @@ from identification.fourier import (
     noise_expectations,
     signal_to_noise,
 )
+from identification.frf import FrequencyResponseEstimate
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 
 N, DT = 8192, 0.01
 T = DT * np.arange(N)
+SIGNALS = ("ft", "fd", "e", "u", "x")
 
-#: Maximum relative error of FC on exact periodic signals of the analytic loop, by
-#: interpolation scheme: (Hpe, Hpx). The same figures are in the module docstring.
-INTERPOLATION_ERROR = {
-    "linear-complex": (0.2414, 0.4149),
-    "magnitude-phase": (0.0797, 0.2103),
-    "log-magnitude-phase": (0.0326, 0.0893),
-    "nearest": (0.2544, 0.4594),
-    "cubic": (0.1841, 0.3919),
-}
-
-
-def periodic_episode(
-    params: PilotModelParameters,
-    target: Multisine = PAPER_TARGET,
-    disturbance: Multisine = PAPER_DISTURBANCE,
-    n: int = N,
-) -> Episode:
-    """Noise-free signals of the continuous loop in its periodic steady state, sample-exact.
-
-    Every signal is a sum of sines with the amplitudes and phases of the analytic closed loop
-    (``PilotModelParameters.closed_loop``) at the forcing frequencies, so its DFT over a
-    whole number of periods is exactly the closed-loop response times the forcing coefficient.
-    """
-    t = DT * np.arange(n)
-    cl_t, cl_d = params.closed_loop(target.omega), params.closed_loop(disturbance.omega)
-
-    def sines(ms: Multisine, h: np.ndarray) -> np.ndarray:
-        return np.sin(np.outer(t, ms.omega) + ms.phase + np.angle(h)) @ (ms.amplitude * np.abs(h))
-
-    sig = {s: sines(target, cl_t[s + "_ft"]) + sines(disturbance, cl_d[s + "_fd"]) for s in "eux"}
-    return Episode(t=t, dt=DT, ft=target(t), fd=disturbance(t), target=target, **sig)
+Loop = Callable[..., Episode]
 
 
 def random_phase_forcing(seed: int) -> tuple[Multisine, Multisine]:
@@ -86,17 +66,38 @@ def random_phase_forcing(seed: int) -> tuple[Multisine, Multisine]:
     )
 
 
-def predicted_fc(params: PilotModelParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (3) on the analytic closed-loop responses, interpolated with scipy's interp1d.
+def _interpolate(scheme: str, k_src: np.ndarray, v: np.ndarray, k_dst: np.ndarray) -> np.ndarray:
+    """Each scheme of :mod:`identification.fourier_interpolation`, written with scipy.
 
-    Independent of identification.fourier: linear interpolation (and extrapolation) of the
-    real and imaginary parts of the closed-loop responses from ft (fd) to u, e, x.
+    On bins ``k`` (frequency / resolution): every scheme is linear in frequency, so the grid's
+    scale does not matter, and integer bins make the ties of "nearest" exact.
+    """
+
+    def lin(y: np.ndarray) -> np.ndarray:
+        return interp1d(k_src, y, kind="linear", fill_value="extrapolate")(k_dst)
+
+    if scheme == "linear-complex":
+        return lin(v)
+    if scheme == "magnitude-phase":
+        return lin(np.abs(v)) * np.exp(1j * lin(np.unwrap(np.angle(v))))
+    if scheme == "log-magnitude-phase":
+        return np.exp(lin(np.log(np.abs(v))) + 1j * lin(np.unwrap(np.angle(v))))
+    if scheme == "cubic":
+        return CubicSpline(k_src.astype(float), v)(k_dst)  # not-a-knot, extrapolating
+    # scipy's "nearest" rounds half-way points down: ties to the lower bin, as documented.
+    return interp1d(k_src, v, kind="nearest", fill_value="extrapolate")(k_dst)
+
+
+def predicted_fc(params: PilotModelParameters, scheme: str) -> tuple[np.ndarray, ...]:
+    """Eq. (3) on the analytic closed-loop responses, interpolated by :func:`_interpolate`.
+
+    Independent of identification.fourier: the responses from ft (fd) to u, e, x come from
+    ``PilotModelParameters.closed_loop`` and are interpolated onto the other forcing
+    function's frequencies, then Eq. (3) is solved at each frequency.
     """
     wd, wt = PAPER_DISTURBANCE.omega, PAPER_TARGET.omega
+    kd, kt = PAPER_DISTURBANCE.k, PAPER_TARGET.k
     cl_d, cl_t = params.closed_loop(wd), params.closed_loop(wt)
-
-    def lin(x_src: np.ndarray, v: np.ndarray, x_dst: np.ndarray) -> np.ndarray:
-        return interp1d(x_src, v, kind="linear", fill_value="extrapolate")(x_dst)
 
     def solve(own, other):
         (ua, ea, xa), (ub, eb, xb) = own, other
@@ -105,11 +106,39 @@ def predicted_fc(params: PilotModelParameters) -> tuple[np.ndarray, np.ndarray, 
 
     own_d = tuple(cl_d[s + "_fd"] for s in "uex")
     own_t = tuple(cl_t[s + "_ft"] for s in "uex")
-    hpe_d, hpx_d = solve(own_d, tuple(lin(wt, cl_t[s + "_ft"], wd) for s in "uex"))
-    hpe_t, hpx_t = solve(own_t, tuple(lin(wd, cl_d[s + "_fd"], wt) for s in "uex"))
+    t_on_d = tuple(_interpolate(scheme, kt, cl_t[s + "_ft"], kd) for s in "uex")
+    d_on_t = tuple(_interpolate(scheme, kd, cl_d[s + "_fd"], kt) for s in "uex")
+    hpe_d, hpx_d = solve(own_d, t_on_d)
+    hpe_t, hpx_t = solve(own_t, d_on_t)
     omega = np.r_[wd, wt]
     order = np.argsort(omega)
     return omega[order], np.r_[hpe_d, hpe_t][order], np.r_[hpx_d, hpx_t][order]
+
+
+def median_r1(ep: Episode, est: FrequencyResponseEstimate) -> np.ndarray:
+    """The disturbance SNR r1 of Eq. (10) at each input frequency, median over the runs."""
+    fr = input_frequencies(ep.ft, ep.fd, ep.dt)
+    c = fourier_coefficients(ep.ft, ep.fd, ep.e, ep.u, ep.x, fr)
+    return np.median(signal_to_noise(c, est.Hpe, est.Hpx).r1, axis=0)
+
+
+def complex_spread(h: np.ndarray) -> np.ndarray:
+    """Monte Carlo std of the complex estimate over runs, ``sqrt(mean |h - mean h|^2)``."""
+    return np.sqrt(np.mean(np.abs(h - h.mean(axis=0)) ** 2, axis=0))
+
+
+def groups_of(ep: Episode, size: int) -> list[Episode]:
+    """Consecutive groups of ``size`` runs."""
+    return [
+        Episode(t=ep.t, dt=ep.dt, **{s: getattr(ep, s)[i : i + size] for s in SIGNALS})
+        for i in range(0, ep.n_runs, size)
+    ]
+
+
+@pytest.fixture(scope="module")
+def exact(periodic_loop: Loop) -> Episode:
+    """One noise-free, exactly periodic run of the Table 1 pilot with the Table 2 forcing."""
+    return periodic_loop(PilotModelParameters(), PAPER_TARGET, PAPER_DISTURBANCE)
 
 
 # ------------------------------------------------------------------------------ pieces
@@ -132,16 +161,25 @@ def test_e2_is_the_ring_excluded_second_moment(r: float) -> None:
 
 
 def test_e1_e2_limits_and_large_snr() -> None:
-    r = np.array([0.0, 40.0 - 1e-9, 40.0 + 1e-9, 1e3, 1e8, 1e15, np.inf])
-    e1, e2 = noise_expectations(r)
-    delta0 = np.arcsinh(0.005)
+    eps = 0.01
+    r = np.array([0.0, 40.0 - 1e-9, 40.0 + 1e-9, 1e3, 1e4, 1e8, 1e15, np.inf])
+    e1, e2 = noise_expectations(r, eps)
+    delta0 = np.arcsinh(eps / 2)
     # No signal: w = 1 with certainty, E2 = 2 cosh(delta) - 1 (the ring term only).
     assert_allclose([e1[0], e2[0]], [1.0, 2 * np.cosh(delta0) - 1], rtol=1e-14)
     # The series branch (x >= 40) joins the direct one to rounding.
     assert_allclose(e2[1], e2[2], rtol=1e-8)
-    # High SNR: E2 ~ 1/r (times 1 - O(epsilon)), finite for any r; no noise gives zeros.
-    assert np.all(np.isfinite(e2))
-    assert_allclose(r[3:6] * e2[3:6], 0.944, rtol=0.01)
+    # High SNR, by hand: delta -> r + ln(eps), so the kept range is p < L = -ln(eps) (and
+    # p > 2r - L, weight e^{-2r}); there p / (r - p) = (p / r)(1 + p / r + ...), hence
+    # r E2 = int_0^L p e^{-p} dp + (1/r) int_0^L p^2 e^{-p} dp + O(1/r^2)
+    #      = 1 - eps (1 + L) + (2 - eps (L^2 + 2 L + 2)) / r + O(6 / r^2).
+    L = -np.log(eps)
+    first, second = 1 - eps * (1 + L), 2 - eps * (L**2 + 2 * L + 2)
+    # The O(6/r^2) term is below 1e-5 of r E2 for r >= 1e3.
+    assert_allclose(r[3:6] * e2[3:6], first + second / r[3:6], rtol=1e-5)
+    # At r = 1e15 the closed form cancels (1 - r e^{-delta} Ei(delta) ~ 1e-15): 6e-4 off the
+    # limit, still finite and positive. (The study's SNRs stay below 1e6.)
+    assert_allclose(r[6] * e2[6], first, rtol=1e-3)
     assert e1[-1] == 0.0 and e2[-1] == 0.0
 
 
@@ -178,6 +216,7 @@ def test_interpolation_schemes_are_exact_on_their_own_model() -> None:
 
 def test_detects_the_paper_bins_and_accepts_them_given(paper_runs: Episode) -> None:
     fr = input_frequencies(paper_runs.ft, paper_runs.fd, paper_runs.dt)
+    # Table 2's k1 and k2 (one 81.92 s period in the window).
     assert fr.disturbance_k.tolist() == [5, 8, 11, 17, 28, 46, 59, 82, 106, 137, 178, 211]
     assert fr.target_k.tolist() == [6, 9, 13, 19, 29, 47, 61, 83, 107, 139, 179, 213]
     given = input_frequencies(
@@ -193,13 +232,16 @@ def test_detects_the_paper_bins_and_accepts_them_given(paper_runs: Episode) -> N
 
 
 # ------------------------------------------------------------------ known answers, no noise
-def test_known_answer_equals_eq3_on_the_interpolated_closed_loop(true_params) -> None:
+@pytest.mark.parametrize("interpolation", INTERPOLATIONS)
+def test_known_answer_equals_eq3_on_the_interpolated_closed_loop(
+    periodic_loop: Loop, true_params: PilotModelParameters, interpolation: str
+) -> None:
     # Random phases: FC interpolates forcing-normalised coefficients, so the result does not
-    # depend on them. The DFT of these sample-exact periodic signals is exact, so FC must
-    # match the independent Eq. (3) prediction to rounding (1e-9 of |H|).
-    ep = periodic_episode(true_params, *random_phase_forcing(1))
-    est = fc_identify(ep)
-    omega, hpe, hpx = predicted_fc(true_params)
+    # depend on them. The DFT of these exactly periodic signals is exact, so FC must match the
+    # independent Eq. (3) prediction to rounding (1e-9 of |H|).
+    ep = periodic_loop(true_params, *random_phase_forcing(1))
+    est = fc_identify(ep, interpolation=interpolation)
+    omega, hpe, hpx = predicted_fc(true_params, interpolation)
     assert_allclose(est.omega, omega, rtol=1e-14)
     assert_allclose(est.Hpe, hpe, rtol=1e-9)
     assert_allclose(est.Hpx, hpx, rtol=1e-9)
@@ -208,22 +250,9 @@ def test_known_answer_equals_eq3_on_the_interpolated_closed_loop(true_params) ->
     assert np.all(est.std_mag_Hpx < 1e-6 * np.abs(est.Hpx))
 
 
-@pytest.mark.parametrize("interpolation", INTERPOLATIONS)
-def test_interpolation_error_is_the_quantified_figure(true_params, interpolation: str) -> None:
-    ep = periodic_episode(true_params, *random_phase_forcing(2))
-    est = fc_identify(ep, interpolation=interpolation)
-    err_pe = np.abs(est.Hpe / true_params.Hpe(est.omega) - 1)
-    err_px = np.abs(est.Hpx / true_params.Hpx(est.omega) - 1)
-    print(
-        f"{interpolation}: max |Hpe_hat/Hpe - 1| = {err_pe.max():.4f} at "
-        f"{est.omega[err_pe.argmax()]:.3f} rad/s, max |Hpx_hat/Hpx - 1| = {err_px.max():.4f} at "
-        f"{est.omega[err_px.argmax()]:.3f} rad/s"
-    )
-    # The figures are rounded to 1e-4; the error itself is deterministic.
-    assert_allclose([err_pe.max(), err_px.max()], INTERPOLATION_ERROR[interpolation], atol=1e-4)
-
-
-def test_noise_free_simulation(noise_free_episode: Episode, true_params) -> None:
+def test_noise_free_simulation(
+    periodic_loop: Loop, noise_free_episode: Episode, true_params: PilotModelParameters
+) -> None:
     ep = noise_free_episode
     fr = input_frequencies(ep.ft, ep.fd, ep.dt)
     c = fourier_coefficients(ep.ft, ep.fd, ep.e, ep.u, ep.x, fr)
@@ -239,19 +268,16 @@ def test_noise_free_simulation(noise_free_episode: Episode, true_params) -> None
     # 4.5 rad/s (the loop's sample delays near its resonance), so the interpolation error
     # shifts by up to 2.1 % (Hpe) and 3.1 % (Hpx) against the analytic case; bound 2.5 %, 3.5 %.
     sim = fc_identify(ep)
-    analytic = fc_identify(periodic_episode(true_params, ep.target, ep.disturbance))
+    analytic = fc_identify(periodic_loop(true_params, ep.target, ep.disturbance))
     assert np.all(np.abs(sim.Hpe / analytic.Hpe - 1) < 0.025)
     assert np.all(np.abs(sim.Hpx / analytic.Hpx - 1) < 0.035)
-    err_pe = np.abs(sim.Hpe / true_params.Hpe(sim.omega) - 1).max()
-    err_px = np.abs(sim.Hpx / true_params.Hpx(sim.omega) - 1).max()
-    print(f"noise-free simulation, linear-complex: max errors Hpe {err_pe:.4f}, Hpx {err_px:.4f}")
-    # 0.5 % margin: the figure depends on the simulator's sampled-data loop, not on FC.
-    assert_allclose([err_pe, err_px], [0.2513, 0.4317], atol=5e-3)
 
 
-def test_two_periods_give_the_same_estimate(true_params) -> None:
-    one = fc_identify(periodic_episode(true_params))
-    two = fc_identify(periodic_episode(true_params, n=2 * N))
+def test_two_periods_give_the_same_estimate(
+    periodic_loop: Loop, true_params: PilotModelParameters
+) -> None:
+    one = fc_identify(periodic_loop(true_params, PAPER_TARGET, PAPER_DISTURBANCE))
+    two = fc_identify(periodic_loop(true_params, PAPER_TARGET, PAPER_DISTURBANCE, n=2 * N))
     assert two.settings["target_k"] == (2 * PAPER_TARGET.k).tolist()
     # Same frequencies and the same exact coefficients up to rounding.
     assert_allclose(two.omega, one.omega, rtol=1e-14)
@@ -262,9 +288,7 @@ def test_two_periods_give_the_same_estimate(true_params) -> None:
 # --------------------------------------------------------------------- result structure
 def test_per_run_estimates_equal_single_run_calls(paper_runs: Episode) -> None:
     ep = Episode(
-        t=paper_runs.t,
-        dt=paper_runs.dt,
-        **{s: getattr(paper_runs, s)[:4] for s in "ft fd e u x".split()},
+        t=paper_runs.t, dt=paper_runs.dt, **{s: getattr(paper_runs, s)[:4] for s in SIGNALS}
     )
     est = fc_identify(ep)
     assert est.Hpe.shape == est.std_mag_Hpx.shape == est.bias_Hpe.shape == (4, 24)
@@ -278,156 +302,228 @@ def test_per_run_estimates_equal_single_run_calls(paper_runs: Episode) -> None:
     settings = json.loads(json.dumps(est.settings))
     assert settings["interpolation"] == "linear-complex" and settings["epsilon"] == 0.01
     assert settings["disturbance_k"][0] == 5 and est.method == "fc"
+    # "circular" is defined as half of Eqs. (5), (7): the std falls by sqrt 2 exactly.
     circ = fc_identify(ep, magnitude_variance="circular")
     assert_allclose(circ.std_mag_Hpe, est.std_mag_Hpe / np.sqrt(2), rtol=1e-14)
     assert_allclose(circ.std_phase_Hpx, est.std_phase_Hpx / np.sqrt(2), rtol=1e-14)
 
 
-# ------------------------------------------------------------------- the paper's remnant
+# -------------------------------------------------- a periodic remnant: Eqs. (4)-(11) exactly
+# Remnant level: r1 runs from about 0.7 at 0.38 rad/s to 1100 at 16 rad/s, the paper's range
+# shifted up a decade (its r = 0.1 gives 0.3-5000 on the simulated loop).
+REMNANT_STD = 0.12
+MC_RUNS = 300
+
+
 @pytest.fixture(scope="module")
-def paper_fc(paper_runs: Episode, noise_free_episode: Episode):
-    return fc_identify(paper_runs), fc_identify(noise_free_episode)
+def periodic_mc(periodic_loop: Loop, true_params: PilotModelParameters) -> dict:
+    """300 runs with a periodic white remnant, their FC estimates and where theory applies.
 
-
-def test_analytic_std_against_monte_carlo(paper_runs: Episode, paper_fc) -> None:
-    """Eqs. (5), (7) against the spread of 300 per-run estimates.
-
-    Ratio of the mean analytic std of |H| (paper reading of Eqs. 5, 7) to the Monte Carlo std
-    of |H_hat| over the 24 frequencies, neighbours = 2, seen for seeds 1-6 of paper_runs:
-
-    * all frequencies: Hpe 0.22-1.88, Hpx 0.23-2.04;
-    * where the disturbance SNR r1 >= 5 (1.46 rad/s and up, where the paper says E1, E2 become
-      small): Hpe 0.56-1.70, Hpx 0.56-1.96;
-    * the same analytic std against the MC std of the complex estimate: 0.49-1.32, median
-      0.85-0.94; the magnitude carries 0.29-0.83 of the complex variance.
-
-    Why they differ: Eqs. (5), (7) are the variance of the complex estimate, which splits
-    about evenly into magnitude and phase (hence ratios near sqrt 2 for |H|); at 10.5-13.7
-    rad/s the remnant's non-periodicity leaks into X (x - Hc u is >90 % of X's noise there),
-    which the equations ignore (complex ratio ~0.55); below 1 rad/s r1 < 1, the estimator has
-    heavy tails (no finite variance; Eq. 9's epsilon cut) and Eq. (10) misjudges the noise
-    because |1 + Hc (Hpe + Hpx)| falls as omega^-2 across the neighbouring bins.
+    ``reliable``: r1 >= 10 (E1 < 5e-5, E2 ~ 1/r1: the high-SNR regime of Sec. III.B) and
+    omega >= 1 rad/s (below it |1 + Hc (Hpe + Hpx)| changes by a factor ~2 across the
+    neighbour bins, which Eq. (10) takes as constant).
     """
-    est, noise_free = paper_fc
-    fr = input_frequencies(paper_runs.ft, paper_runs.fd, paper_runs.dt)
-    c = fourier_coefficients(
-        paper_runs.ft, paper_runs.fd, paper_runs.e, paper_runs.u, paper_runs.x, fr
+    ep = periodic_loop(
+        true_params, PAPER_TARGET, PAPER_DISTURBANCE, runs=MC_RUNS, remnant_std=REMNANT_STD, seed=3
     )
-    r1 = np.median(signal_to_noise(c, est.Hpe, est.Hpx).r1, axis=0)
-    reliable = r1 >= 5.0
-    assert reliable.sum() >= 12  # the upper half of the band at least
+    est = fc_identify(ep)
+    noise_free = fc_identify(periodic_loop(true_params, PAPER_TARGET, PAPER_DISTURBANCE))
+    reliable = (median_r1(ep, est) >= 10) & (est.omega >= 1.0)
+    return {"episode": ep, "est": est, "noise_free": noise_free, "reliable": reliable}
+
+
+# Standard errors that set the windows below (300 runs, Gaussian remnant):
+# * the MC std of a complex estimate: sqrt(1 / (4 runs)) = 2.9 %;
+# * the run mean of the analytic std: each run's std rests on the remnant power of 4
+#   neighbour bins (chi-square, 8 degrees of freedom, 25 % spread), 1.5 % over 300 runs;
+# * seen over seeds 1-8 of this fixture (288 values each): analytic/MC complex std 0.99 with
+#   a spread of 4.7 % per frequency (the estimated |G| and |1 + Hc(Hpe + Hpx)| in Eqs. 5, 7,
+#   10 add to the two above), the magnitude share 0.49 +- 0.03, the phase ratio 0.99 +- 5.6 %.
+
+
+def test_eqs_5_and_7_are_the_variance_of_the_complex_estimate(periodic_mc: dict) -> None:
+    """Eqs. (5), (7) against the spread of 300 per-run estimates, where their derivation holds.
+
+    Expected: analytic / MC std of the complex estimate = 1, less 3 % (Jensen: the mean of
+    sqrt of an 8-degree chi-square over 8 is 0.969) and less 2.8 % from Eq. (9)'s epsilon cut
+    (E2 ~ 0.944 / r1), plus O(1/r1) from using the noisy estimates in |G|^2: 0.94-1.02.
+    A wrong reading (Eqs. 5, 7 as the variance of |H|, or twice it) would put the ratio at
+    0.71 or 1.41.
+    """
+    est, reliable = periodic_mc["est"], periodic_mc["reliable"]
+    assert reliable.sum() >= 16  # 1.3 rad/s and up
     for name in ("Hpe", "Hpx"):
         h = getattr(est, name)
-        an = getattr(est, "std_mag_" + name).mean(axis=0)
-        ratio = an / np.abs(h).std(axis=0, ddof=1)
-        complex_mc = np.sqrt(np.mean(np.abs(h - h.mean(axis=0)) ** 2, axis=0))
-        complex_ratio = an / complex_mc
-        split = np.abs(h).var(axis=0) / complex_mc**2
-        print(f"{name}: analytic/MC std of |H| per frequency: {np.round(ratio, 2).tolist()}")
-        print(
-            f"{name}: range {ratio.min():.2f}-{ratio.max():.2f}; where r1 >= 5 "
-            f"{ratio[reliable].min():.2f}-{ratio[reliable].max():.2f}; complex-variance reading "
-            f"where r1 >= 5 {complex_ratio[reliable].min():.2f}-{complex_ratio[reliable].max():.2f}"
-        )
-        # The paper says the FC analytic std agrees only approximately. 300 runs give the MC
-        # std to +-4 % (more where tails are heavy); the reasons above bound the rest. Below
-        # r1 ~ 1 no bound is meaningful: 1 / (Fd + N1) has no finite second moment, so the
-        # sample std over runs is set by its outliers (ratios down to 0.07 seen) and Eq. (9)
-        # exists only through its epsilon cut. Where r1 >= 5 the bound is the range over
-        # six seeds with a margin, 0.45-2.3.
-        assert np.all(np.isfinite(ratio) & (ratio > 0))
-        assert np.all((ratio[reliable] > 0.45) & (ratio[reliable] < 2.3))
-        # Interpretation check: read as the complex variance, Eqs. (5), (7) match the MC but
-        # for the unmodelled leakage (down to 0.49) and +-30 % elsewhere where r1 >= 5 ...
-        assert np.all((complex_ratio[reliable] > 0.4) & (complex_ratio[reliable] < 1.5))
-        assert 0.75 < np.median(complex_ratio[reliable]) < 1.05
-        # ... and the magnitude carries about half of it.
-        assert np.all((split[reliable] > 0.2) & (split[reliable] < 0.9))
-        # Phase, Eq. (11), against the MC spread of the phase about the noise-free estimate
-        # [deg]: only reported, and held to a factor 3 where r1 >= 5 (same reasons as above).
-        phase_mc = np.degrees(np.angle(h / getattr(noise_free, name))).std(axis=0, ddof=1)
-        phase_ratio = getattr(est, "std_phase_" + name).mean(axis=0) / phase_mc
-        print(f"{name}: analytic/MC phase std: {np.round(phase_ratio, 2).tolist()}")
-        assert np.all((phase_ratio[reliable] > 1 / 3) & (phase_ratio[reliable] < 3))
+        ratio = getattr(est, "std_mag_" + name).mean(axis=0) / complex_spread(h)
+        split = np.abs(h).var(axis=0) / complex_spread(h) ** 2
+        print(f"{name}: analytic/MC complex std {np.round(ratio[reliable], 3).tolist()}")
+        # Per frequency: 0.94-1.02 widened by 3.5 times the 4.7 % spread.
+        assert np.all((ratio[reliable] > 0.83) & (ratio[reliable] < 1.15))
+        # The median over the ~18 frequencies: its spread is 1.25 x 4.7 % / sqrt(18) = 1.4 %.
+        assert 0.94 < np.median(ratio[reliable]) < 1.04
+        # A circular error (the remnant's phase is uniform): the magnitude carries half the
+        # complex variance; the share's standard error over 300 runs is 0.5 sqrt(2/300) = 4 %
+        # absolute, 3.5 of them give 0.36-0.64.
+        assert np.all((split[reliable] > 0.36) & (split[reliable] < 0.64))
 
 
-def test_bias_is_small_against_the_spread(paper_runs: Episode, paper_fc) -> None:
-    est, noise_free = paper_fc
-    fr = input_frequencies(paper_runs.ft, paper_runs.fd, paper_runs.dt)
-    c = fourier_coefficients(
-        paper_runs.ft, paper_runs.fd, paper_runs.e, paper_runs.u, paper_runs.x, fr
+def test_eq_11_phase_std(periodic_mc: dict) -> None:
+    """Eq. (11) with the circular reading: the phase std is sqrt(Var / 2) / |H| [rad]."""
+    ep, noise_free, reliable = (
+        periodic_mc["episode"],
+        periodic_mc["noise_free"],
+        periodic_mc["reliable"],
     )
-    r1 = np.median(signal_to_noise(c, est.Hpe, est.Hpx).r1, axis=0)
+    circ = fc_identify(ep, magnitude_variance="circular")
     for name in ("Hpe", "Hpx"):
-        bias = getattr(est, "bias_" + name).mean(axis=0)
+        # Phase error about the noise-free estimate [deg] (the interpolation error is the same
+        # in every run).
+        phase = np.degrees(np.angle(getattr(circ, name) / getattr(noise_free, name)))
+        ratio = getattr(circ, "std_phase_" + name).mean(axis=0) / phase.std(axis=0, ddof=1)
+        print(f"{name}: analytic/MC phase std {np.round(ratio[reliable], 3).tolist()}")
+        # Expected 1 as for the complex std; per frequency 1 +- 5 x 5.6 % (the phase of
+        # 1 / (Fd + N) has heavier tails than a normal's, seen up to 4.4 spreads), the median
+        # 1 +- 3.5 x 1.25 x 5.6 % / sqrt(18) plus the 2 % offset of the complex std. Eq. (11)
+        # with the paper's reading would give 1.41.
+        assert np.all((ratio[reliable] > 0.72) & (ratio[reliable] < 1.28))
+        assert 0.92 < np.median(ratio[reliable]) < 1.06
+
+
+def test_eqs_4_and_6_bias(periodic_mc: dict) -> None:
+    """The Monte Carlo bias of the mean of 300 runs equals Eqs. (4), (6) to its standard error.
+
+    With a periodic remnant the estimate is ``H - G w + q (1 - w)`` exactly (the error model
+    of :mod:`identification.fourier_uncertainty`), whose mean is ``-G E1``: the run mean minus
+    the noise-free estimate (which carries the same interpolation error) must differ from the
+    analytic bias by the mean's sampling error only, ``std / sqrt(300)``; for a complex normal
+    mean |z| exceeds 3.5 of it with probability e^{-12.25} = 5e-6.
+    """
+    est, noise_free, reliable = (
+        periodic_mc["est"],
+        periodic_mc["noise_free"],
+        periodic_mc["reliable"],
+    )
+    for name in ("Hpe", "Hpx"):
+        h = getattr(est, name)
+        mc_bias = h.mean(axis=0) - getattr(noise_free, name)
+        z = np.abs(mc_bias - getattr(est, "bias_" + name).mean(axis=0)) / (
+            complex_spread(h) / np.sqrt(MC_RUNS)
+        )
+        print(f"{name}: |MC - analytic bias| / standard error {np.round(z[reliable], 2).tolist()}")
+        assert np.all(z[reliable] < 3.5)
+
+
+def test_averaging_divides_the_variance_by_the_runs(periodic_mc: dict) -> None:
+    """Sec. III.D: averaging R runs in the time domain divides the remnant power by R.
+
+    30 averages of 10 runs each: their analytic std, and their Monte Carlo error about the
+    noise-free estimate, against single runs'.
+    """
+    ep, est = periodic_mc["episode"], periodic_mc["est"]
+    noise_free, reliable = periodic_mc["noise_free"], periodic_mc["reliable"]
+    groups = [fc_identify(g, average=True) for g in groups_of(ep, 10)]
+    assert groups[0].Hpe.shape == (24,) and groups[0].settings["average"] is True
+    for name in ("Hpe", "Hpx"):
+        single_std = getattr(est, "std_mag_" + name).mean(axis=0)
+        group_std = np.mean([getattr(g, "std_mag_" + name) for g in groups], axis=0)
+        ratio = group_std * np.sqrt(10) / single_std
+        # Expected 1 less O(1/r1) (E2's 1.7 / r1^2 term shrinks with the SNR): 0.93-1.0.
+        # Spread: 30 averages of 25 %-noisy stds, 4.6 %; 3.5 of it: 0.77-1.16. (Seen over
+        # seeds 1-8: 0.98 +- 4.1 %.)
+        assert np.all((ratio[reliable] > 0.77) & (ratio[reliable] < 1.16))
+        h0 = getattr(noise_free, name)
+        rms_avg = np.sqrt(np.mean(np.abs([getattr(g, name) - h0 for g in groups]) ** 2, axis=0))
+        rms_single = np.sqrt(np.mean(np.abs(getattr(est, name) - h0) ** 2, axis=0))
+        # Expected 1 / sqrt(10) = 0.316; the RMS of 30 complex errors is known to 9 %, that of
+        # 300 to 3 %: 0.316 +- 3.5 x 9.6 %.
+        assert np.all((rms_avg / rms_single)[reliable] > 0.21)
+        assert np.all((rms_avg / rms_single)[reliable] < 0.42)
+
+
+# ---------------------------------------------------- the paper's remnant, simulated loop
+@pytest.fixture(scope="module")
+def paper_fc(paper_runs: Episode, noise_free_episode: Episode) -> dict:
+    est = fc_identify(paper_runs)
+    return {
+        "est": est,
+        "noise_free": fc_identify(noise_free_episode),
+        "r1": median_r1(paper_runs, est),
+    }
+
+
+def test_analytic_std_on_the_simulated_loop(paper_fc: dict) -> None:
+    """Eqs. (5), (7) on the simulated loop (r = 0.1, 300 runs), where the simulator departs
+    from the derivation's assumptions; the formula itself is checked on the periodic loop.
+
+    * r1 >= 10 below 10 rad/s: analytic / MC complex std 0.73-1.26 for seeds 1-3 (0.94-1.02
+      on the periodic loop). Each run's remnant is scaled to the ratio r = 0.1 of that run
+      (less spread than a free Gaussian remnant, ratios above 1), and it is not periodic in
+      the window: its leakage adds noise to X that the equations ignore (ratios below 1,
+      growing towards 10 rad/s). Bound 0.65-1.4.
+    * 10-14 rad/s: that leakage dominates X's noise (x - Hc u is >90 % of it); the MC spread
+      exceeds the equations by up to 1/0.47: 0.47-0.86 for seeds 1-3. Bound 0.4-1: unmodelled
+      noise can only make the analytic std too small.
+    * r1 < 10 and below 1 rad/s: heavy tails (no finite variance; Eq. 9 exists only through its
+      epsilon cut) and Eq. (10)'s constant |1 + Hc (Hpe + Hpx)| across the neighbour bins:
+      ratios 0.05-1.5, printed, not asserted.
+    """
+    est, r1 = paper_fc["est"], paper_fc["r1"]
+    omega = est.omega
+    reliable = (r1 >= 10) & (omega < 10)
+    leaking = (omega > 10) & (omega < 14)
+    assert reliable.sum() >= 8 and leaking.sum() == 4
+    for name in ("Hpe", "Hpx"):
+        h = getattr(est, name)
+        ratio = getattr(est, "std_mag_" + name).mean(axis=0) / complex_spread(h)
+        print(f"{name}: analytic/MC complex std per frequency {np.round(ratio, 2).tolist()}")
+        assert np.all((ratio[reliable] > 0.65) & (ratio[reliable] < 1.4))
+        assert np.all((ratio[leaking] > 0.4) & (ratio[leaking] < 1.0))
+
+
+def test_bias_on_the_simulated_loop(paper_fc: dict, paper_runs: Episode) -> None:
+    est, noise_free, r1 = paper_fc["est"], paper_fc["noise_free"], paper_fc["r1"]
+    high = r1 >= 5  # the paper's "high SNR"
+    for name in ("Hpe", "Hpx"):
+        bias = np.abs(getattr(est, "bias_" + name).mean(axis=0))
         std = getattr(est, "std_mag_" + name).mean(axis=0)
-        # Analytic bias (Eqs. 4, 6) is -(H) E1 with E1 = e^{-r1}: where r1 >= 5 (the paper's
-        # "high SNR") it is below 0.7 % of |H|, far below the std. At low SNR Eq. (4) itself
-        # makes it of the order of |H|, so nothing is asserted there.
-        high = r1 >= 5
-        assert np.all(np.abs(bias[high]) < 0.35 * std[high])
-        # Monte Carlo bias: mean of the runs minus the noise-free estimate (which removes the
-        # deterministic interpolation error). As in the paper's Fig. 10 it is larger than the
-        # analytic bias at low frequencies but inside the 99 % confidence interval of one
-        # estimate, 2.58 MC standard deviations (at most 1.1 of them for seeds 1-6).
+        # Eqs. (4), (6): |bias| / std = E1 / sqrt(E2) ~ sqrt(r1) e^{-r1}, at most 0.015 for
+        # r1 >= 5; averaged over runs E1 is larger because each run's r1 rests on 4 neighbour
+        # bins: E[exp(-r1 8 / chi2_8)] sqrt(r1) = 0.037 at r1 = 5 (seen: 0.034). Bound 0.08.
+        assert np.all(bias[high] < 0.08 * std[high])
+        # The paper's Fig. 10 claim: the MC bias (run mean minus the noise-free estimate, which
+        # removes the interpolation error) lies inside the 99 % confidence interval of one
+        # estimate, 2.58 MC standard deviations, also at low frequencies where it exceeds the
+        # analytic bias (at most 1.1 of them for seeds 1-6).
         h = getattr(est, name)
         mc_bias = np.abs(h.mean(axis=0) - getattr(noise_free, name))
-        mc_std = np.sqrt(np.mean(np.abs(h - h.mean(axis=0)) ** 2, axis=0))
-        assert np.all(mc_bias < 2.58 * mc_std)
+        assert np.all(mc_bias < 2.58 * complex_spread(h))
 
 
-def test_averaging_lowers_the_std(paper_runs: Episode, paper_fc) -> None:
-    single, noise_free = paper_fc
+def test_averaging_on_the_simulated_loop(paper_runs: Episode, paper_fc: dict) -> None:
+    single, r1 = paper_fc["est"], paper_fc["r1"]
     averaged = fc_identify(paper_runs, average=True)
     assert averaged.Hpe.shape == (24,) and averaged.settings["average"] is True
-    fr = input_frequencies(paper_runs.ft, paper_runs.fd, paper_runs.dt)
-    c = fourier_coefficients(
-        paper_runs.ft, paper_runs.fd, paper_runs.e, paper_runs.u, paper_runs.x, fr
-    )
-    reliable = np.median(signal_to_noise(c, single.Hpe, single.Hpx).r1, axis=0) >= 5.0
-    groups = [
-        fc_identify(
-            Episode(
-                t=paper_runs.t,
-                dt=paper_runs.dt,
-                **{s: getattr(paper_runs, s)[10 * i : 10 * i + 10] for s in "ft fd e u x".split()},
-            ),
-            average=True,
-        )
-        for i in range(30)
-    ]
+    assert averaged.settings["runs"] == 300
     for name in ("Hpe", "Hpx"):
         ratio = getattr(averaged, "std_mag_" + name) / getattr(single, "std_mag_" + name).mean(0)
-        # Averaging 300 runs divides the remnant power by 300. Where r1 >= 5 the std falls
-        # about 1/sqrt(300) (0.29-1.39 times that for seeds 1-6: the single-run std uses noisy
-        # H_hat in |G|^2 and Eq. 10); at 0.38 rad/s (r1 ~ 0.3 per run) the single-run std is
-        # held down by the noise-dominated E1, E2 and falls less (at most 0.55).
-        assert np.all(ratio < 0.7)
-        assert np.all((ratio[reliable] * np.sqrt(300) > 0.2) & (ratio[reliable] * np.sqrt(300) < 2))
-        # Monte Carlo: RMS error of 30 averages of 10 runs against the noise-free estimate,
-        # over that of single runs, where r1 >= 5: 1/sqrt(10) = 0.32 expected, at most 0.41 for
-        # seeds 1-6. (At r1 < 1 single-run estimates collapse towards 0 and the comparison
-        # says little.)
-        h0 = getattr(noise_free, name)
-        rms_avg = np.sqrt(
-            np.mean(np.abs(np.array([getattr(g, name) for g in groups]) - h0) ** 2, 0)
-        )
-        rms_single = np.sqrt(np.mean(np.abs(getattr(single, name) - h0) ** 2, axis=0))
-        assert np.all(rms_avg[reliable] < 0.6 * rms_single[reliable])
+        # Averaging 300 runs divides the remnant power by 300: the std falls by sqrt(300)
+        # = 17 where r1 >= 5. One averaged run's std rests on 4 neighbour bins (sqrt of an
+        # 8-degree chi-square over 8: below 1.94 with probability 0.9998), so the ratio stays
+        # below 1.94 / 17.3 = 0.11; bound 0.15.
+        assert np.all(ratio[r1 >= 5] < 0.15)
 
 
 # ----------------------------------------------------------------------------- bad input
-def _episode(**change: np.ndarray) -> Episode:
+def _episode(exact: Episode, **change: np.ndarray) -> Episode:
     """The exact periodic episode of the Table 1 pilot with some signals replaced."""
-    base = periodic_episode(PilotModelParameters())
-    sig = {s: getattr(base, s) for s in "ft fd e u x".split()}
+    sig = {s: getattr(exact, s) for s in SIGNALS}
     sig.update(change)
     n = sig["u"].shape[-1]
     return Episode(t=DT * np.arange(n), dt=DT, **sig)
 
 
-def test_nan_and_inf_in_raw_arrays() -> None:
-    ep = _episode()
+def test_nan_and_inf_in_raw_arrays(exact: Episode) -> None:
+    ep = _episode(exact)
     ft = ep.ft.copy()
     ft[10] = np.nan
     with pytest.raises(SignalError, match=r"signal 'ft' contains 1 NaN or infinite values"):
@@ -439,8 +535,8 @@ def test_nan_and_inf_in_raw_arrays() -> None:
         fourier_coefficients(ep.ft, ep.fd, ep.e, u, ep.x, fr)
 
 
-def test_mismatched_lengths_in_raw_arrays() -> None:
-    ep = _episode()
+def test_mismatched_lengths_in_raw_arrays(exact: Episode) -> None:
+    ep = _episode(exact)
     with pytest.raises(SignalError, match=r"same shape; got .*'ft': \(8192,\).*'fd': \(8000,\)"):
         input_frequencies(ep.ft, ep.fd[:8000], DT)
     fr = input_frequencies(ep.ft, ep.fd, DT)
@@ -459,32 +555,36 @@ def test_mismatched_lengths_in_raw_arrays() -> None:
 
 
 @pytest.mark.parametrize("name", ["ft", "fd", "u", "x", "e"])
-def test_constant_signal(name: str) -> None:
+def test_constant_signal(exact: Episode, name: str) -> None:
     with pytest.raises(SignalError, match=rf"signal '{name}' is constant"):
-        fc_identify(_episode(**{name: np.full(N, 0.1)}))
+        fc_identify(_episode(exact, **{name: np.full(N, 0.1)}))
 
 
-def test_no_detectable_forcing_frequencies() -> None:
+def test_no_detectable_forcing_frequencies(exact: Episode) -> None:
     noise = np.random.default_rng(0).standard_normal(N)
     with pytest.raises(ForcingFrequencyError, match=r"no detectable forcing frequencies in ft"):
-        fc_identify(_episode(ft=noise))
+        fc_identify(_episode(exact, ft=noise))
 
 
-def test_overlapping_frequencies() -> None:
-    ep = _episode()
+def test_overlapping_frequencies(exact: Episode) -> None:
+    ep = _episode(exact)
     fd = ep.fd + 0.01 * np.sin(PAPER_TARGET.omega[0] * T)  # a disturbance line on target bin 6
     with pytest.raises(
         ForcingFrequencyError, match=r"overlap at bin\(s\) \[6\] \(\[0\.4602\] rad/s\)"
     ):
-        fc_identify(_episode(fd=fd))
+        fc_identify(_episode(exact, fd=fd))
 
 
 @pytest.mark.parametrize("n", [8191, 8000, 4096])
 def test_window_not_an_integer_number_of_periods(paper_runs: Episode, n: int) -> None:
     ep = paper_runs.run(0)
-    cut = Episode(t=ep.t[:n], dt=ep.dt, **{s: getattr(ep, s)[:n] for s in "ft fd e u x".split()})
-    with pytest.raises(LeakageError, match=rf"window of {n} samples .* not an integer number"):
+    cut = Episode(t=ep.t[:n], dt=ep.dt, **{s: getattr(ep, s)[:n] for s in SIGNALS})
+    # The message describes the user's window (samples, dt, seconds), not the paper's.
+    with pytest.raises(
+        LeakageError, match=rf"window of {n} samples of 0\.01 s \({n * DT:.6g} s\) is not an"
+    ) as info:
         fc_identify(cut)
+    assert "8192" not in str(info.value) and "81.92" not in str(info.value)
     # Given as a Multisine, the window length is checked against its period directly.
     with pytest.raises(
         LeakageError, match=r"not an integer number of forcing periods \(81\.92 s\)"
@@ -492,29 +592,29 @@ def test_window_not_an_integer_number_of_periods(paper_runs: Episode, n: int) ->
         fc_identify(cut, target_k=PAPER_TARGET)
 
 
-def test_sampling_too_slow() -> None:
+def test_sampling_too_slow(exact: Episode) -> None:
     # dt = 0.32 s: Nyquist pi/dt = 9.8 rad/s lies below the highest input, 16.3 rad/s.
     with pytest.raises(
         SamplingError, match=r"sampling too slow: the highest input frequency 16\.34"
     ):
         forcing_bins(PAPER_TARGET, 256, 0.32)
-    ep = _episode()
+    ep = _episode(exact)
     with pytest.raises(SamplingError, match=r"bin 4096 .* at or above the Nyquist bin"):
         fc_identify(ep, target_k=[*PAPER_TARGET.k.tolist(), 4096])
     nyquist = ep.ft + 0.01 * np.cos(np.pi * np.arange(N))
     with pytest.raises(SamplingError, match=r"ft has power at the Nyquist bin \(314\.2 rad/s\)"):
-        fc_identify(_episode(ft=nyquist))
+        fc_identify(_episode(exact, ft=nyquist))
 
 
-def test_singular_equations() -> None:
-    ep = _episode()
+def test_singular_equations(exact: Episode) -> None:
+    ep = _episode(exact)
     # e = 2 x at every frequency makes the two rows of Eq. (2) proportional.
     with pytest.raises(SingularEquationsError, match=r"singular at \[0\.3835, .*determinant"):
-        fc_identify(_episode(e=2 * ep.x))
+        fc_identify(_episode(exact, e=2 * ep.x))
 
 
-def test_given_bins_must_match_the_recorded_forcing() -> None:
-    ep = _episode()
+def test_given_bins_must_match_the_recorded_forcing(exact: Episode) -> None:
+    ep = _episode(exact)
     with pytest.raises(
         ForcingFrequencyError, match=r"ft has no forcing line at the given bin\(s\) \[7\]"
     ):
@@ -527,8 +627,8 @@ def test_given_bins_must_match_the_recorded_forcing() -> None:
         fc_identify(ep, target_k=[6.5])
 
 
-def test_bad_settings() -> None:
-    ep = _episode()
+def test_bad_settings(exact: Episode) -> None:
+    ep = _episode(exact)
     with pytest.raises(ValueError, match=r"interpolation must be one of .*; got 'spline'"):
         fc_identify(ep, interpolation="spline")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"epsilon must be a probability in \(0, 1\); got 0"):
@@ -536,15 +636,15 @@ def test_bad_settings() -> None:
     with pytest.raises(ValueError, match=r"neighbours must be a positive integer; got 0"):
         fc_identify(ep, neighbours=0)
     one = Multisine([6], [0.05], period=N * DT)
-    single = _episode(ft=one(T))
+    single = _episode(exact, ft=one(T))
     with pytest.raises(ForcingFrequencyError, match=r"needs at least 2 target frequencies; got 1"):
         fc_identify(single)
     assert fc_identify(single, interpolation="nearest").omega.size == 13
 
 
-def test_average_needs_identical_forcing() -> None:
-    ep = _episode()
-    stacked = {s: np.stack([getattr(ep, s)] * 2) for s in "ft fd e u x".split()}
+def test_average_needs_identical_forcing(exact: Episode) -> None:
+    ep = _episode(exact)
+    stacked = {s: np.stack([getattr(ep, s)] * 2) for s in SIGNALS}
     stacked["ft"] = np.stack([ep.ft, 1.1 * ep.ft])
     two = Episode(t=ep.t, dt=DT, **stacked)
     with pytest.raises(ForcingFrequencyError, match=r"average=True needs the same ft in every run"):
