@@ -40,7 +40,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     try:
         result = run_study(settings, out, progress=not args.quiet)
         # The main report first: a failing sweep must not lose it.
-        summary = write_report(result, out, extra_times={"total": time.perf_counter() - t0})
+        summary = write_report(result, out, started=t0)
         sweep = []
         for r in sweep_values:
             # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
@@ -57,9 +57,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     except StudyError as exc:
         raise CliError(str(exc)) from None
     if sweep:
-        summary = write_report(
-            result, out, sweep=sweep, extra_times={"total": time.perf_counter() - t0}
-        )
+        summary = write_report(result, out, sweep=sweep, started=t0)
     if not args.quiet:
         print(f"mlid reproduce: {summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
         print(f"  Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")

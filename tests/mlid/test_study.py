@@ -1,38 +1,50 @@
-"""The Monte Carlo study (mlid reproduce): files, resume, bad input."""
+"""The Monte Carlo study (mlid reproduce): files, resume, chunk format, bad input."""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import json
-import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mlid.cli import main
+from identification.pilot_model import FIT_PARAMETER_NAMES
 from mlid.report import write_report
-from mlid.study import StudyError, StudySettings, run_study
+from mlid.study import (
+    CHUNK_FORMAT,
+    RESPONSES,
+    StudyError,
+    StudyResult,
+    StudyRuns,
+    StudySettings,
+    run_study,
+)
 
 # Fixed ARX orders keep these tests fast (no order search); the study itself chooses by FPE.
 ORDERS = (4, 4, 4, 5, 4)
+SMALL = StudySettings(runs=24, chunk_size=12, seed=3, arx_orders=ORDERS)
 
 
 class _Stop(Exception):
     pass
 
 
+def _run(settings: StudySettings, out: Path, **kwargs) -> StudyResult:
+    return run_study(settings, out, executor=cf.ThreadPoolExecutor(1), progress=False, **kwargs)
+
+
 @pytest.fixture(scope="module")
-def small_study(tmp_path_factory) -> tuple[Path, dict]:
+def small_study(tmp_path_factory) -> tuple[Path, StudyResult, dict]:
     out = tmp_path_factory.mktemp("study")
-    settings = StudySettings(runs=24, chunk_size=12, seed=3, arx_orders=ORDERS)
-    result = run_study(settings, out, executor=cf.ThreadPoolExecutor(1), progress=False)
-    summary = write_report(result, out)
-    return out, summary
+    result = _run(SMALL, out)
+    return out, result, write_report(result, out)
 
 
 def test_report_files(small_study) -> None:
-    out, summary = small_study
+    out, _, summary = small_study
     assert summary["complete"] and summary["runs"] == 24
     for name in (
         "table3.csv",
@@ -53,44 +65,81 @@ def test_report_files(small_study) -> None:
     stored = json.loads((out / "summary.json").read_text())
     assert stored["runs"] == 24 and stored["complete"] is True
     assert set(stored["versions"]) >= {"numpy", "scipy", "gymnasium"}
-    assert {r["parameter"] for r in stored["table3"]} == {
-        "Kv",
-        "tau_vl",
-        "tau_v",
-        "Km",
-        "tau_m",
-        "zeta_nm",
-        "omega_nm",
-    }
+    assert [r["parameter"] for r in stored["table3"]] == list(FIT_PARAMETER_NAMES)
+    assert "total" not in stored["wall_seconds"]  # only with started=
+
+
+def test_runs_have_one_row_per_run(small_study) -> None:
+    _, result, _ = small_study
+    runs = result.runs
+    assert runs.n_runs == 24 and runs.omega.shape == (24,)  # 24 runs, 24 input frequencies
+    for m in runs.methods.values():
+        assert m.frf("Hpe").shape == (24, 24) and m.theta.shape == (24, 7)
+        for stage in (m.identified, m.fitted):
+            assert set(stage) == set(RESPONSES)
+            assert all(s.rmse.shape == (24,) for s in stage.values())
+    assert runs.first_run_arx is not None and runs.first_run_arx.Hpe.ndim == 1
+
+
+def test_chunk_arrays_round_trip(small_study) -> None:
+    # to_arrays and from_arrays are inverses: every array comes back bit for bit.
+    _, result, _ = small_study
+    again = StudyRuns.from_arrays(result.runs.to_arrays())
+    a, b = result.runs.to_arrays(), again.to_arrays()
+    assert a.keys() == b.keys() and str(a["format"]) == CHUNK_FORMAT
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_concatenate_joins_runs_and_sums_spectra(small_study) -> None:
+    _, result, _ = small_study
+    runs = result.runs
+    both = StudyRuns.concatenate([runs, runs])
+    assert both.n_runs == 48
+    np.testing.assert_array_equal(both.methods["arx"].theta[24:], runs.methods["arx"].theta)
+    # Sums of identical addends: exactly twice (a doubling is exact in floating point).
+    np.testing.assert_array_equal(both.spectra.S_uu, 2 * runs.spectra.S_uu)
+    # The coherence of Eq. (A2) is a ratio of means: unchanged by repeating the runs
+    # (to rounding: the sums are formed in another order).
+    for key, g in runs.spectra.coherence().items():
+        np.testing.assert_allclose(both.spectra.coherence()[key], g, rtol=1e-12)
 
 
 def test_resume_after_interruption_gives_the_same_result(tmp_path: Path, small_study) -> None:
-    settings = StudySettings(runs=24, chunk_size=12, seed=3, arx_orders=ORDERS)
-
     def stop(i: int) -> None:
         raise _Stop(i)
 
     with pytest.raises(_Stop):
-        run_study(
-            settings, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False, on_chunk=stop
-        )
+        _run(SMALL, tmp_path, on_chunk=stop)
     stored = sorted(p.name for p in (tmp_path / "chunks").glob("*.npz"))
     assert len(stored) == 1 and not (tmp_path / "report.md").exists()
-    result = run_study(settings, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
+    result = _run(SMALL, tmp_path)
     assert result.resumed_chunks == 1
-    first = json.loads((small_study[0] / "summary.json").read_text())["table3"]
-    again = write_report(result, tmp_path)["table3"]
-    np.testing.assert_allclose(
-        [r["arx_mae"] for r in again], [r["arx_mae"] for r in first], rtol=1e-12
-    )  # same seed, same chunks: the same report
+    # Same seed, same chunks: the same numbers, bit for bit (the chunk seeds are [seed, i]).
+    first = small_study[1].runs.to_arrays()
+    again = result.runs.to_arrays()
+    for k in first:
+        np.testing.assert_array_equal(again[k], first[k], err_msg=k)
 
 
 def test_resume_with_other_settings_is_refused(tmp_path: Path) -> None:
     s = StudySettings(runs=4, chunk_size=4, seed=1, arx_orders=ORDERS)
-    run_study(s, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
-    other = StudySettings(runs=4, chunk_size=4, seed=2, arx_orders=ORDERS)
+    _run(s, tmp_path)
     with pytest.raises(StudyError, match=r"other settings.*seed"):
-        run_study(other, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
+        _run(dataclasses.replace(s, seed=2), tmp_path)
+
+
+def test_resume_refuses_a_chunk_of_the_old_format(tmp_path: Path) -> None:
+    s = StudySettings(runs=4, chunk_size=2, seed=1, arx_orders=ORDERS)
+    (tmp_path / "chunks").mkdir()
+    chunk = tmp_path / "chunks" / "chunk_00001.npz"
+    # The first format: flat keys, no format tag.
+    np.savez(chunk, fc_Hpe=np.zeros((2, 24), complex), n_runs=np.array(2))
+    with pytest.raises(StudyError, match=re.escape(str(chunk)) + ".*untagged chunk of an older"):
+        _run(s, tmp_path)
+    chunk.write_bytes(b"not a zip file")
+    with pytest.raises(StudyError, match=r"chunk_00001\.npz: it is not a readable chunk file"):
+        _run(s, tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -102,16 +151,17 @@ def test_bad_settings(kwargs, match) -> None:
         StudySettings(**kwargs)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
 def test_unwritable_directory(tmp_path: Path) -> None:
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    with pytest.raises(StudyError, match="not writable"):
-        run_study(StudySettings(runs=2, chunk_size=2, arx_orders=ORDERS), ro / "x", progress=False)
+    # A directory below a regular file cannot be created, not even by root (unlike a
+    # read-only directory, which root writes into).
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    out = blocker / "out"
+    with pytest.raises(StudyError, match=f"output directory {re.escape(repr(str(out)))} is not"):
+        run_study(StudySettings(runs=2, chunk_size=2, arx_orders=ORDERS), out, progress=False)
 
 
-def test_unwritable_directory_path_is_a_file(tmp_path: Path) -> None:
+def test_output_path_is_a_file(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("x")
     with pytest.raises(StudyError, match="not writable"):
@@ -127,7 +177,7 @@ def test_unwritable_directory_path_is_a_file(tmp_path: Path) -> None:
     ],
 )
 def test_reproduce_cli_bad_input(tmp_path: Path, capsys, argv, match) -> None:
-    import re
+    from mlid.cli import main
 
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "--out", str(tmp_path / "r"), "--quiet", *argv])
@@ -137,6 +187,8 @@ def test_reproduce_cli_bad_input(tmp_path: Path, capsys, argv, match) -> None:
 
 @pytest.mark.slow
 def test_reproduce_cli_with_sweep(tmp_path: Path) -> None:
+    from mlid.cli import main
+
     out = tmp_path / "rep"
     argv = ["reproduce", "--runs", "6", "--chunk-size", "3", "--sweep-remnant", "0.1,0.4"]
     assert main([*argv, "--sweep-runs", "4", "--out", str(out), "--quiet"]) == 0
@@ -145,16 +197,18 @@ def test_reproduce_cli_with_sweep(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 6 and summary["settings"]["remnant_definition"] == "n"
     assert 0 < summary["coherence_mean"]["fd"] <= 1
+    wall = summary["wall_seconds"]
+    assert wall["total"] >= wall["chunks_and_setup"] + wall["report"]  # the total holds both
 
 
 @pytest.mark.slow
 def test_study_reproduces_the_papers_findings(tmp_path: Path) -> None:
     """Table 3's direction and Fig. 9's agreement at 600 runs (10,000 in `mlid reproduce`).
 
-    Measured at 10,000 runs: ARX MAE below FC's for all seven parameters, ARX analytic /
-    sample std of |Hpe|, |Hpx| 0.98-1.10 at every input frequency. With 600 runs the sample
-    std itself scatters by 1/sqrt(2 * 599) = 2.9 % (up to ~8 % at the worst of 24
-    frequencies), hence 0.80-1.20 here.
+    The paper's finding (Sec. V.B.4, Table 3): ARX's MAE below FC's for all seven
+    parameters; (Sec. V.B.2, Fig. 9): ARX's mean analytic std of |H| (Eq. 16) coincides with
+    the sample std. With 600 runs the sample std itself scatters by 1/sqrt(2 * 599) = 2.9 %
+    (up to ~8 % at the worst of 24 frequencies), hence 0.80-1.20 here.
     """
     result = run_study(StudySettings(runs=600, seed=11), tmp_path, progress=False)
     summary = write_report(result, tmp_path)

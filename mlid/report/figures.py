@@ -1,0 +1,277 @@
+"""Figs. 8-15 of the seed paper from a study's runs (PNG files, written atomically).
+
+Every figure is a :class:`matplotlib.figure.Figure` saved with ``fig.savefig``: no pyplot
+state and no backend switch, so drawing a report leaves the caller's matplotlib as it was.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from identification.atomic import atomic_path
+from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
+from mlid.report.measures import (
+    SWEEP_STATISTICS,
+    Sweep,
+    bias_and_interval,
+    interval_95,
+    median_fit_frf,
+    std_over_runs,
+    true_frf,
+)
+from mlid.study import (
+    DENSE_OMEGA,
+    METHOD_LABELS,
+    RESPONSES,
+    STATISTICS,
+    TRUE_THETA,
+    StudyRuns,
+)
+
+__all__ = ["ONE_SIGMA", "STUDY_FIGURES", "SWEEP_FIGURES", "study_figures", "sweep_figures"]
+
+#: Confidence level of +-1 standard deviation: Fig. 8's bars and bands are one sigma, as
+#: the paper's are (Sec. V.B.1).
+ONE_SIGMA = 0.6826894921370859
+
+#: Colour of each method's marks.
+_COLOR = {m: f"C{i}" for i, m in enumerate(METHOD_LABELS)}
+
+
+def _figure(figsize: tuple[float, float]) -> Any:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def _save(fig: Any, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+
+
+def _mean_and_interval(ax: Any, x: float, values: NDArray, color: str) -> None:
+    """The mean as a dot and the 2.5-97.5 percentile interval as a bar.
+
+    Drawn separately: with heavy tails (WMSE, parameters on a bound) the mean can lie outside
+    the central 95 % interval, which ``errorbar``'s mean-relative extents cannot show.
+    """
+    mean, lo, hi = interval_95(values)
+    ax.vlines(x, lo, hi, color=color, lw=2)
+    ax.plot(x, mean, "o", color=color)
+
+
+def _fig8_bode_one_run(runs: StudyRuns, path: Path) -> None:
+    """Fig. 8: the first run identified by FC (bars) and ARX (continuous, band)."""
+    from identification.plotting import bode_plot
+
+    assert runs.first_run_arx is not None, "chunk 0 keeps the first run's ARX estimate"
+    fig = bode_plot(
+        [runs.methods["fc"].estimate.run(0), runs.first_run_arx],
+        labels=[METHOD_LABELS["fc"], METHOD_LABELS["arx"]],
+        model=PilotModelParameters(),
+        confidence=ONE_SIGMA,
+        title="Fig. 8: one run identified by FC (bars: Eqs. 5, 7, 11) and ARX "
+        "(band: Eqs. 16, 17), +-1 standard deviation",
+    )
+    _save(fig, path)
+
+
+def _fig9_std(runs: StudyRuns, path: Path) -> None:
+    """Fig. 9: mean analytic standard deviation of ``|H|`` against the sample one."""
+    fig = _figure((10, 4))
+    ax = fig.subplots(1, 2, sharey=True)
+    for col, resp in enumerate(RESPONSES):
+        for m, label in METHOD_LABELS.items():
+            analytic, sample = std_over_runs(runs, m, resp)
+            ax[col].loglog(
+                runs.omega, analytic, "-", color=_COLOR[m], label=f"{label} analytic (mean)"
+            )
+            ax[col].loglog(runs.omega, sample, "o", ms=4, color=_COLOR[m], label=f"{label} sample")
+        ax[col].set_title(f"std |{resp}|")
+        ax[col].set_xlabel("omega [rad/s]")
+    ax[0].legend(fontsize=8)
+    fig.suptitle(f"Fig. 9: analytic vs sample standard deviation ({runs.n_runs} runs)")
+    _save(fig, path)
+
+
+def _fig10_bias(runs: StudyRuns, path: Path) -> None:
+    """Fig. 10: mean bias of ``|H|`` against the 99 % interval of the estimates."""
+    fig = _figure((10, 6.5))
+    ax = fig.subplots(len(METHOD_LABELS), 2, sharex=True, squeeze=False)
+    for row, (m, label) in enumerate(METHOD_LABELS.items()):
+        for col, resp in enumerate(RESPONSES):
+            bias, half = bias_and_interval(runs, m, resp)
+            ax[row, col].semilogx(runs.omega, bias, "o-", ms=3, label="mean bias of |H|")
+            ax[row, col].fill_between(runs.omega, -half, half, alpha=0.2, label="99 % interval")
+            ax[row, col].set_title(f"{label} {resp}")
+    ax[0, 0].legend(fontsize=8)
+    for a in ax[-1]:
+        a.set_xlabel("omega [rad/s]")
+    fig.suptitle("Fig. 10: mean bias against the 99 % interval of the estimates")
+    _save(fig, path)
+
+
+def _fig11_fit_bode(runs: StudyRuns, path: Path) -> None:
+    """Fig. 11: the pilot model with each method's median fitted parameters, and the truth."""
+    fig = _figure((10, 6.5))
+    ax = fig.subplots(2, 2, sharex=True)
+    curves = [
+        (median_fit_frf(runs, m, DENSE_OMEGA), "-", _COLOR[m], f"fit to {label} (median)")
+        for m, label in METHOD_LABELS.items()
+    ]
+    curves.append((true_frf(DENSE_OMEGA), "--", "k", "true"))
+    for frf, style, color, label in curves:
+        for col, resp in enumerate(RESPONSES):
+            h = frf[resp]
+            lw = 1 if color == "k" else None
+            ax[0, col].loglog(DENSE_OMEGA, np.abs(h), style, color=color, lw=lw, label=label)
+            phase = np.degrees(np.unwrap(np.angle(h)))
+            ax[1, col].semilogx(DENSE_OMEGA, phase, style, color=color, lw=lw)
+    for col, resp in enumerate(RESPONSES):
+        ax[0, col].set_title(resp)
+        ax[1, col].set_xlabel("omega [rad/s]")
+    ax[0, 0].legend(fontsize=8)
+    fig.suptitle("Fig. 11: pilot-model fits")
+    _save(fig, path)
+
+
+def _fig12_parameters(runs: StudyRuns, path: Path) -> None:
+    """Fig. 12: means and 95 % intervals of the fitted parameters (dashed: true)."""
+    fig = _figure((14, 3.5))
+    axs = fig.subplots(1, len(FIT_PARAMETER_NAMES))
+    for j, name in enumerate(FIT_PARAMETER_NAMES):
+        for x, m in enumerate(METHOD_LABELS):
+            _mean_and_interval(axs[j], x, runs.methods[m].theta[:, j], _COLOR[m])
+        axs[j].axhline(TRUE_THETA[j], color="k", lw=0.8, ls="--")
+        axs[j].set_xticks(range(len(METHOD_LABELS)), list(METHOD_LABELS.values()))
+        axs[j].set_xlim(-0.6, len(METHOD_LABELS) - 0.4)
+        axs[j].set_title(name)
+    fig.suptitle("Fig. 12: parameter means and 95 % intervals (dashed: true)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _fig13_statistics(runs: StudyRuns, path: Path) -> None:
+    """Fig. 13: the statistics of identifications and fits, means and 95 % intervals."""
+    panels = [(stat, resp) for stat in STATISTICS for resp in RESPONSES]
+    fig = _figure((15, 6))
+    axs = fig.subplots(2, -(-len(panels) // 2))
+    for a, (stat, resp) in zip(axs.ravel(), panels, strict=True):
+        ticks = []
+        for stage, tag in (("identified", "id"), ("fitted", "fit")):
+            for m, label in METHOD_LABELS.items():
+                v = stat.of(getattr(runs.methods[m], stage)[resp])
+                if v is None or not np.any(np.isfinite(v)):
+                    continue
+                _mean_and_interval(a, len(ticks), v, _COLOR[m])
+                ticks.append(f"{label}\n{tag}")
+        a.set_xticks(range(len(ticks)), ticks, fontsize=7)
+        a.set_title(stat.label.format(resp=resp), fontsize=9)
+    fig.suptitle("Fig. 13: statistics, means and 95 % intervals (id: identification, fit: model)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+#: The figures of one study: key -> (file name, drawing function).
+STUDY_FIGURES: dict[str, tuple[str, Callable[[StudyRuns, Path], None]]] = {
+    "fig8": ("fig08_bode_one_run.png", _fig8_bode_one_run),
+    "fig9": ("fig09_std.png", _fig9_std),
+    "fig10": ("fig10_bias.png", _fig10_bias),
+    "fig11": ("fig11_fit_bode.png", _fig11_fit_bode),
+    "fig12": ("fig12_parameters.png", _fig12_parameters),
+    "fig13": ("fig13_statistics.png", _fig13_statistics),
+}
+
+
+def study_figures(runs: StudyRuns, out: Path) -> dict[str, str]:
+    """Draw Figs. 8-13 into ``out``.
+
+    Parameters
+    ----------
+    runs : StudyRuns
+        The study's runs.
+    out : Path
+        Report directory.
+
+    Returns
+    -------
+    dict
+        Figure key (``"fig8"``, ...) -> file name.
+    """
+    for name, draw in STUDY_FIGURES.values():
+        draw(runs, out / name)
+    return {key: name for key, (name, _) in STUDY_FIGURES.items()}
+
+
+# ---------------------------------------------------------------------- remnant sweep
+def _fig14_coherence(sweep: Sweep, path: Path) -> None:
+    """Fig. 14: coherence of Eq. (A2) at the input frequencies for each remnant ratio."""
+    from matplotlib import colormaps
+
+    fig = _figure((10, 4))
+    ax = fig.subplots(1, 2, sharey=True)
+    cmap = colormaps["viridis"]
+    for i, (r, res) in enumerate(sweep):
+        spectra = res.runs.spectra
+        coh, on = spectra.coherence(), spectra.on_forcing()
+        color = cmap(i / max(1, len(sweep) - 1))
+        for col, key in enumerate(("fd", "ft")):
+            w = res.runs.omega[on[key]]
+            label = f"r={r}" if col == 0 else None
+            ax[col].semilogx(w, coh[key][on[key]], "o-", ms=3, color=color, label=label)
+    ax[0].set_title("a) coherence fd -> u")
+    ax[1].set_title("b) coherence ft -> u")
+    for a in ax:
+        a.set_xlabel("omega [rad/s]")
+    ax[0].legend(fontsize=7)
+    fig.suptitle("Fig. 14: coherence vs remnant power ratio")
+    _save(fig, path)
+
+
+def _fig15_statistics_vs_remnant(sweep: Sweep, path: Path) -> None:
+    """Fig. 15: mean RMSE, WMSE and SMV over runs against the remnant ratio."""
+    rs = [r for r, _ in sweep]
+    fig = _figure((13, 6.5))
+    axs = fig.subplots(len(RESPONSES), -(-len(SWEEP_STATISTICS) // len(RESPONSES)))
+    for a, (stat, resp) in zip(axs.ravel(), SWEEP_STATISTICS, strict=True):
+        for m, label in METHOD_LABELS.items():
+            means = [np.nanmean(stat.of(res.runs.methods[m].identified[resp])) for _, res in sweep]
+            a.semilogy(rs, means, "o-", color=_COLOR[m], label=label)
+        a.set_title(stat.label.format(resp=resp))
+        a.set_xlabel("remnant power ratio")
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle("Fig. 15: statistics vs remnant power ratio (means over runs)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+#: The figures of a remnant sweep: key -> (file name, drawing function).
+SWEEP_FIGURES: dict[str, tuple[str, Callable[[Sweep, Path], None]]] = {
+    "fig14": ("fig14_coherence.png", _fig14_coherence),
+    "fig15": ("fig15_statistics_vs_remnant.png", _fig15_statistics_vs_remnant),
+}
+
+
+def sweep_figures(sweep: Sweep, out: Path) -> dict[str, str]:
+    """Figs. 14-15 into ``out``: coherence and statistics against the remnant ratio.
+
+    Parameters
+    ----------
+    sweep : sequence of (float, StudyResult)
+        Remnant ratio and study, ascending ratio (all with the same input frequencies).
+    out : Path
+        Report directory.
+
+    Returns
+    -------
+    dict
+        Figure key -> file name.
+    """
+    for name, draw in SWEEP_FIGURES.values():
+        draw(sweep, out / name)
+    return {key: name for key, (name, _) in SWEEP_FIGURES.items()}

@@ -1,0 +1,54 @@
+"""The Monte Carlo study of Sec. V of the seed paper, end to end, in chunks.
+
+:func:`run_study` flies the pilot model ``runs`` times (each run its own remnant realisation;
+the same forcing functions and parameters), identifies every run with the Fourier-coefficient
+(FC) method and with a MISO ARX model, fits the pilot model to both estimates (batched), and
+keeps per run only what the report needs (:class:`StudyRuns`: FRFs at the 24 input
+frequencies with their analytic standard deviations, fitted parameters with CRLB,
+RMSE/WMSE/SMV, crossover frequencies and phase margins, spectra for the coherence). The time
+histories are discarded chunk by chunk, so memory stays at a few chunks whatever ``runs`` is.
+
+Modules: :mod:`~mlid.study.settings` (what defines a study), :mod:`~mlid.study.orders` (the
+ARX structure held for it), :mod:`~mlid.study.chunk` (one chunk's computation),
+:mod:`~mlid.study.results` (the typed per-run results and their chunk-file layout),
+:mod:`~mlid.study.runner` (executor, chunk files, resume).
+"""
+
+from mlid.study.chunk import ChunkResult, process_chunk
+from mlid.study.orders import choose_arx_orders
+from mlid.study.results import (
+    CHUNK_FORMAT,
+    METHOD_LABELS,
+    RESPONSES,
+    STATISTICS,
+    ForcingSpectra,
+    MethodRuns,
+    RunStatistics,
+    Statistic,
+    StudyResult,
+    StudyRuns,
+)
+from mlid.study.runner import run_study
+from mlid.study.settings import DENSE_OMEGA, STUDY_TASK, TRUE_THETA, StudyError, StudySettings
+
+__all__ = [
+    "CHUNK_FORMAT",
+    "DENSE_OMEGA",
+    "METHOD_LABELS",
+    "RESPONSES",
+    "STATISTICS",
+    "STUDY_TASK",
+    "TRUE_THETA",
+    "ChunkResult",
+    "ForcingSpectra",
+    "MethodRuns",
+    "RunStatistics",
+    "Statistic",
+    "StudyError",
+    "StudyResult",
+    "StudyRuns",
+    "StudySettings",
+    "choose_arx_orders",
+    "process_chunk",
+    "run_study",
+]

@@ -1,0 +1,252 @@
+"""The report reads its figures from the data: constructed runs where the better method is
+known by construction, and the sentences must say so (and the opposite when the roles swap).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from identification.frf import FrequencyResponseEstimate
+from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
+from mlid.report import readings, write_report
+from mlid.report.tables import parameter_table, statistic_tests, true_loop_properties
+from mlid.study import (
+    DENSE_OMEGA,
+    RESPONSES,
+    TRUE_THETA,
+    ForcingSpectra,
+    MethodRuns,
+    RunStatistics,
+    StudyResult,
+    StudyRuns,
+    StudySettings,
+)
+from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
+
+OMEGA = np.sort(np.r_[PAPER_DISTURBANCE.omega, PAPER_TARGET.omega])
+RUNS = 40
+N_PARAMETERS = len(FIT_PARAMETER_NAMES)
+TRUE_LOOP = true_loop_properties()
+
+
+def _method(scale: float, rng: np.random.Generator, name: str) -> MethodRuns:
+    """A method whose every error is proportional to ``scale`` (the smaller, the better).
+
+    FRFs: ``H = H_true (1 + 0.05 scale)`` exactly, so the error at each frequency is
+    ``0.05 scale |H_true|``; analytic std ``0.05 scale |H_true|``; parameters
+    ``theta_true (1 + 0.05 scale)`` plus noise ten times smaller; statistics ``scale`` times
+    positive noise; crossover and phase margin off the true model's by ``scale`` times positive
+    noise.
+    """
+    p = PilotModelParameters()
+    true = {"Hpe": p.Hpe(OMEGA), "Hpx": p.Hpx(OMEGA)}
+    arrays = {}
+    for r in RESPONSES:
+        arrays[r] = np.tile(true[r] * (1 + 0.05 * scale), (RUNS, 1))
+        arrays[f"std_mag_{r}"] = np.tile(0.05 * scale * np.abs(true[r]), (RUNS, 1))
+        arrays[f"std_phase_{r}"] = np.full((RUNS, OMEGA.size), 3.0 * scale)
+    # Small run-to-run scatter on top: the frequency-wise errors above stay exact, but the
+    # sample std of |H| (Fig. 9) and the ANOVA need spread.
+    for r in RESPONSES:
+        arrays[r] = arrays[r] * (1 + 0.01 * scale * rng.standard_normal((RUNS, 1)))
+    theta = TRUE_THETA * (1 + 0.05 * scale) * (1 + 0.005 * scale * rng.standard_normal((RUNS, 1)))
+
+    def stats(resp: str, smv: bool) -> RunStatistics:
+        def pos() -> np.ndarray:
+            return scale * (1 + 0.1 * rng.random(RUNS))
+
+        return RunStatistics(
+            rmse=pos(),
+            wmse=pos(),
+            smv=pos() if smv else None,
+            omega_c=TRUE_LOOP[resp]["omega_c"] + 0.1 * pos(),
+            phase_margin_deg=TRUE_LOOP[resp]["phase_margin_deg"] + pos(),
+        )
+
+    return MethodRuns(
+        estimate=FrequencyResponseEstimate(omega=OMEGA, method=name, **arrays),
+        theta=theta,
+        crlb=np.ones((RUNS, N_PARAMETERS)),
+        fit_converged=np.ones(RUNS, dtype=bool),
+        identified={r: stats(r, True) for r in RESPONSES},
+        fitted={r: stats(r, False) for r in RESPONSES},
+    )
+
+
+def _spectra(coherence: float) -> ForcingSpectra:
+    """Spectra whose coherence (Eq. A2) is ``coherence`` at the input frequencies.
+
+    ``|S_fu / n|^2 / (S_ff S_uu / n) = c`` with ``S_ff = 1``, ``S_uu = n``, ``S_fu = n sqrt(c)``.
+    """
+    on_fd = np.isin(OMEGA, PAPER_DISTURBANCE.omega)
+    n = RUNS
+    s_fd = np.where(on_fd, 1.0, 1e-20)  # off its frequencies a forcing function has ~no power
+    s_ft = np.where(~on_fd, 1.0, 1e-20)
+    return ForcingSpectra(
+        S_fd_u=np.full(OMEGA.size, n * math.sqrt(coherence), dtype=complex),
+        S_ft_u=np.full(OMEGA.size, n * math.sqrt(coherence), dtype=complex),
+        S_uu=np.full(OMEGA.size, float(n)),
+        S_fdfd=s_fd,
+        S_ftft=s_ft,
+        n_runs=n,
+    )
+
+
+def synthetic_runs(fc_scale: float, arx_scale: float, coherence: float = 0.9) -> StudyRuns:
+    rng = np.random.default_rng(0)
+    p = PilotModelParameters()
+    first = FrequencyResponseEstimate(
+        omega=DENSE_OMEGA,
+        Hpe=p.Hpe(DENSE_OMEGA) * (1 + 0.05 * arx_scale),
+        Hpx=p.Hpx(DENSE_OMEGA) * (1 + 0.05 * arx_scale),
+        std_mag_Hpe=0.05 * arx_scale * np.abs(p.Hpe(DENSE_OMEGA)),
+        std_mag_Hpx=0.05 * arx_scale * np.abs(p.Hpx(DENSE_OMEGA)),
+        method="arx",
+    )
+    return StudyRuns(
+        omega=OMEGA,
+        methods={"fc": _method(fc_scale, rng, "fc"), "arx": _method(arx_scale, rng, "arx")},
+        spectra=_spectra(coherence),
+        first_run_arx=first,
+    )
+
+
+def _result(runs: StudyRuns, remnant_ratio: float = 0.1) -> StudyResult:
+    settings = StudySettings(runs=RUNS, chunk_size=RUNS, remnant_ratio=remnant_ratio)
+    return StudyResult(settings=settings, arx_orders=(5, 8, 8, 4, 3), runs=runs)
+
+
+ARX_BETTER = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+FC_BETTER = synthetic_runs(fc_scale=1.0, arx_scale=4.0)
+
+
+@pytest.mark.parametrize(
+    ("runs", "expected"),
+    [
+        (ARX_BETTER, f"below FC's for {N_PARAMETERS} of {N_PARAMETERS} parameters."),
+        (FC_BETTER, f"below FC's for 0 of {N_PARAMETERS} parameters (not for Kv,"),
+    ],
+)
+def test_table3_reading_counts_the_parameters(runs, expected) -> None:
+    assert expected in readings.table3_reading(parameter_table(runs))
+
+
+@pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, 24), (FC_BETTER, 0)])
+def test_fig8_reading_says_which_method_is_closer(runs, count) -> None:
+    # Errors 0.05 |H_true| x scale at every frequency: the smaller scale is closer at all 24.
+    text = readings.fig8_reading(runs)
+    assert f"closer to the pilot model than FC at {count} of 24 input frequencies for Hpe" in text
+    assert f"and {count} of 24 input frequencies for Hpx" in text
+
+
+@pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, 24), (FC_BETTER, 0)])
+def test_fig9_reading_counts_lower_std(runs, count) -> None:
+    text = readings.fig9_reading(runs, _agreement(runs))
+    assert f"below FC's at {count} of 24 input frequencies for Hpe" in text
+
+
+def _agreement(runs: StudyRuns) -> dict:
+    from mlid.report.measures import std_agreement
+
+    return std_agreement(runs)
+
+
+def test_fig8_reading_finds_where_fc_bars_peak() -> None:
+    # FC's relative std is 0.05 x scale everywhere except one frequency made ten times wider.
+    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    std = runs.methods["fc"].estimate.std_mag_Hpe
+    std[0, 5] *= 10
+    assert f"largest at {OMEGA[5]:.2g} rad/s for Hpe" in readings.fig8_reading(runs)
+
+
+@pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, 2), (FC_BETTER, 0)])
+def test_fig11_reading_says_which_fit_is_closer(runs, count) -> None:
+    assert f"ARX's fit is the closer in magnitude for {count} of 2" in readings.fig11_reading(runs)
+
+
+@pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, N_PARAMETERS), (FC_BETTER, 0)])
+def test_fig12_reading_counts_narrower_intervals(runs, count) -> None:
+    text = readings.fig12_reading(runs)
+    assert f"narrower for {count} of {N_PARAMETERS} parameters" in text
+    assert f"closer to the true value for {count} of {N_PARAMETERS}" in text
+
+
+@pytest.mark.parametrize(("runs", "arx_lower"), [(ARX_BETTER, True), (FC_BETTER, False)])
+def test_fig13_reading_counts_lower_statistics(runs, arx_lower) -> None:
+    tests = statistic_tests(runs)
+    n = len(tests)
+    # 5 statistics x 2 responses for identifications, 4 x 2 for fits (no SMV of a model).
+    assert n == 18
+    text = readings.fig13_reading(runs, tests)
+    assert f"lower for {n if arx_lower else 0} of {n} of these measures" in text
+    assert ("; not for RMSE Hpe" in text) is not arx_lower
+
+
+def test_fig13_reading_counts_runs_without_crossover() -> None:
+    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    runs.methods["fc"].identified["Hpx"].omega_c[:3] = np.nan
+    text = readings.fig13_reading(runs, statistic_tests(runs))
+    assert f"FC Hpx 3 of {RUNS}" in text
+
+
+def test_significance_reading_names_what_is_not_significant() -> None:
+    tests = statistic_tests(ARX_BETTER)
+    tests[0] = {**tests[0], "significant": False}
+    text = readings.significance_reading(tests)
+    assert text.startswith(f"{len(tests) - 1} of {len(tests)} measures are significantly lower")
+    assert f"Not significantly lower: {tests[0]['measure']}." in text
+
+
+def _sweep(coherences: list[float], arx_scales: list[float]) -> list[tuple[float, StudyResult]]:
+    out = []
+    for r, (c, s) in enumerate(zip(coherences, arx_scales, strict=True)):
+        out.append((0.1 * (r + 1), _result(synthetic_runs(2.0, s, coherence=c), 0.1 * (r + 1))))
+    return out
+
+
+def test_fig14_reading_follows_the_coherence() -> None:
+    text = readings.fig14_reading(_sweep([0.9, 0.7, 0.5], [1, 1, 1]))
+    assert "fd -> u: mean 0.900 (lowest 0.900) at r = 0.1" in text
+    assert "0.500 (lowest 0.500) at r = 0.3, falling at every step" in text
+    assert "not falling at every step" in readings.fig14_reading(_sweep([0.9, 0.5, 0.7], [1, 1, 1]))
+
+
+def test_fig15_reading_counts_where_arx_is_lower() -> None:
+    # ARX's statistics scale 1 then 3 against FC's 2: lower at the first ratio only.
+    text = readings.fig15_reading(_sweep([0.9, 0.8], [1.0, 3.0]))
+    assert "ARX's mean is the lower in 6 of 12 (statistic, remnant ratio) pairs" in text
+    assert "FC's grows by the larger factor for 0 of 6 statistics" in text
+
+
+def test_paper_claims_are_quoted_as_the_papers() -> None:
+    for key, text in readings.PAPER_READINGS.items():
+        assert text.startswith("The paper reports (Sec. V.B."), key
+
+
+def test_write_report_on_constructed_runs(tmp_path: Path) -> None:
+    import time
+
+    import matplotlib
+
+    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    runs.methods["fc"].identified["Hpe"].omega_c[0] = np.nan  # written as null, not NaN
+    backend = matplotlib.get_backend()
+    summary = write_report(_result(runs), tmp_path, started=time.perf_counter())
+    assert matplotlib.get_backend() == backend  # no backend switch
+    text = (tmp_path / "summary.json").read_text()
+    stored = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
+    assert stored["no_crossover_runs"]["fc_Hpe"] == 1
+    assert stored["table3_direction_holds"] is True
+    wall = stored["wall_seconds"]
+    assert wall["total"] >= wall["report"] > 0  # the report's time is part of the total
+    # summary.json is written last: after report.md and every figure.
+    newest = max(p.stat().st_mtime_ns for p in tmp_path.iterdir() if p.name != "summary.json")
+    assert (tmp_path / "summary.json").stat().st_mtime_ns >= newest
+    report = (tmp_path / "report.md").read_text()
+    assert f"below FC's for {N_PARAMETERS} of {N_PARAMETERS} parameters" in report
+    assert summary["figures"]["fig8"] == "fig08_bode_one_run.png"
