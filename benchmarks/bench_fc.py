@@ -29,9 +29,9 @@ from identification.fourier import (
     fc_frequency_response,
     fc_identify,
     fourier_coefficients,
-    input_frequencies,
-    interpolation_weights,
 )
+from identification.fourier_interpolation import interpolation_weights
+from identification.input_lines import input_frequencies
 
 
 def simulate(runs: int, seed: int) -> Episode:

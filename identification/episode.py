@@ -156,7 +156,13 @@ class Episode:
         return replace(self, **{k: v[None, :] for k, v in self.signals().items()})
 
     def run(self, i: int) -> Episode:
-        """Run ``i`` as a one-run episode with ``(samples,)`` signals."""
+        """Run ``i`` as a one-run episode with ``(samples,)`` signals.
+
+        Parameters
+        ----------
+        i : int
+            Run index (negative counts from the end); 0 or -1 for a one-run episode.
+        """
         if self.u.ndim == 1:
             if i not in (0, -1):
                 raise IndexError(f"episode has 1 run; asked for run {i}")
@@ -164,6 +170,35 @@ class Episode:
         if not -self.n_runs <= i < self.n_runs:
             raise IndexError(f"episode has {self.n_runs} runs; asked for run {i}")
         return replace(self, **{k: v[i] for k, v in self.signals().items()})
+
+    def forcing_mismatch(self, rtol: float = 1e-9) -> dict[str, float]:
+        """The forcing functions that differ between runs, with how much.
+
+        Averaging runs in the time domain (Sec. III.D) needs the same ``ft`` and ``fd`` in
+        every run.
+
+        Parameters
+        ----------
+        rtol : float
+            Runs agree when, at every sample, they differ by at most ``rtol`` times the
+            signal's peak magnitude (runs written from one Multisine agree to rounding).
+
+        Returns
+        -------
+        dict of str to float
+            ``{"ft": spread, ...}`` for each of ``ft``, ``fd`` whose runs differ, the spread
+            being the largest ``max - min`` over runs at one sample [the signal's unit]; empty
+            when they agree (always for one run).
+        """
+        if self.u.ndim == 1:
+            return {}
+        out = {}
+        for name in ("ft", "fd"):
+            f = getattr(self, name)
+            spread = float(np.max(np.ptp(f, axis=0)))
+            if spread > rtol * max(float(np.max(np.abs(f))), np.finfo(float).tiny):
+                out[name] = spread
+        return out
 
     def average(self) -> Episode:
         """Time-domain average over runs (Sec. III.D): one run with the mean signals.

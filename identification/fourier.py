@@ -152,6 +152,9 @@ def dft_coefficients(
     k : array_like of int, shape (m,)
         Bins, ``0 <= k <= N/2``.
     method : {"auto", "matmul", "rfft"}
+        Implementation (same numbers to rounding): a real matrix product with the cosines
+        and sines of the bins, the full real FFT, or the faster of the two for the number
+        of bins.
 
     Returns
     -------
@@ -361,8 +364,11 @@ def fc_frequency_response(
     Parameters
     ----------
     coefficients : FourierCoefficients
+        Coefficients of ``ft``, ``fd``, ``e``, ``u``, ``x`` at the input bins, from
+        :func:`fourier_coefficients` (the ``U``, ``E``, ``X``, ``Ft``, ``Fd`` of Eqs. 1-3).
     interpolation : str
-        One of :data:`INTERPOLATIONS`.
+        One of :data:`INTERPOLATIONS`: how the other forcing function's rows are carried to
+        each frequency (the tilde quantities of Eq. 2).
 
     Returns
     -------
@@ -406,14 +412,11 @@ def fc_frequency_response(
 # ------------------------------------------------------------------------------ public entry
 def _average_runs(episode: Episode) -> Episode:
     """The time-domain average of the runs (Sec. III.D), refused unless ``ft``, ``fd`` agree."""
-    for name in ("ft", "fd"):
-        f = getattr(episode, name)
-        spread = float(np.max(np.ptp(f, axis=0)))
-        if spread > 1e-9 * max(float(np.max(np.abs(f))), np.finfo(float).tiny):
-            raise ForcingFrequencyError(
-                f"average=True needs the same {name} in every run; the runs differ by up "
-                f"to {spread:.3g}. Identify them separately (average=False)"
-            )
+    for name, spread in episode.forcing_mismatch().items():
+        raise ForcingFrequencyError(
+            f"average=True needs the same {name} in every run; the runs differ by up "
+            f"to {spread:.3g}. Identify them separately (average=False)"
+        )
     return episode.average()
 
 

@@ -143,10 +143,12 @@ def signal_to_noise(
     Parameters
     ----------
     coefficients : FourierCoefficients
+        From :func:`identification.fourier.fourier_coefficients`: the forcing coefficients
+        ``Fd``, ``Ft`` and the control power ``S_UN^2`` at the neighbour bins of Eq. (10).
     Hpe, Hpx : array_like of complex, shape like ``coefficients.u``
         Estimates on ``coefficients.frequencies.omega`` [control unit / rad].
     Kc : float
-        Gain of the controlled element ``Hc = Kc / s^2``.
+        Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit].
     interpolation : str
         The FC interpolation (selects nearest or linear for the SNR).
     """

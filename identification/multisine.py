@@ -136,39 +136,29 @@ class Multisine:
     def __len__(self) -> int:
         return int(self.k.size)
 
+    def _argument(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``k_i omega0 t + phi_i``, shape ``t.shape + (m,)``."""
+        return np.multiply.outer(np.asarray(t, dtype=float), self.omega) + self.phase
+
     def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
-        """Evaluate the multisine at times ``t``.
+        """The multisine's value ``f(t)`` (unit of the amplitudes).
 
         Parameters
         ----------
         t : array_like
-            Times [s], any shape.
-
-        Returns
-        -------
-        ndarray, shape of ``t``
-            ``f(t)`` in the unit of the amplitudes.
+            Times [s], any shape; the result has the same shape.
         """
-        t_arr = np.asarray(t, dtype=float)
-        arg = np.multiply.outer(t_arr, self.omega) + self.phase
-        return np.sin(arg) @ self.amplitude
+        return np.sin(self._argument(t)) @ self.amplitude
 
     def derivative(self, t: ArrayLike) -> NDArray[np.float64]:
-        """Time derivative ``df/dt`` at times ``t``.
+        """The time derivative ``df/dt`` [unit of the amplitudes / s].
 
         Parameters
         ----------
         t : array_like
-            Times [s], any shape.
-
-        Returns
-        -------
-        ndarray, shape of ``t``
-            [unit of the amplitudes / s].
+            Times [s], any shape; the result has the same shape.
         """
-        t_arr = np.asarray(t, dtype=float)
-        arg = np.multiply.outer(t_arr, self.omega) + self.phase
-        return np.cos(arg) @ (self.amplitude * self.omega)
+        return np.cos(self._argument(t)) @ (self.amplitude * self.omega)
 
     def with_phase(self, phase: ArrayLike) -> Multisine:
         """A copy with other phases.

@@ -187,3 +187,21 @@ def test_non_numeric_signal_in_a_file_names_it(tmp_path: Path) -> None:
     )
     with pytest.raises(EpisodeFormatError, match=r"s\.npz: 'ft' must be numeric"):
         Episode.load(tmp_path / "s.npz")
+
+
+def test_forcing_mismatch() -> None:
+    ep = _episode(runs=3)
+    same = Episode(
+        t=ep.t,
+        dt=ep.dt,
+        ft=np.tile(ep.ft[0], (3, 1)),
+        fd=np.tile(ep.fd[0], (3, 1)),
+        e=ep.e,
+        u=ep.u,
+        x=ep.x,
+    )
+    assert same.forcing_mismatch() == {} and ep.run(0).forcing_mismatch() == {}
+    # Different random draws per run: each spread is the largest max - min over runs.
+    assert ep.forcing_mismatch() == pytest.approx(
+        {"ft": np.ptp(ep.ft, axis=0).max(), "fd": np.ptp(ep.fd, axis=0).max()}
+    )
