@@ -14,7 +14,8 @@ neither :mod:`mlid_env` nor :mod:`agents`. One module per concept:
   :mod:`~identification.fourier_errors` (its exceptions);
 * :mod:`~identification.arx` -- MISO ARX and prediction-error models (Sec. IV);
 * :mod:`~identification.fit` -- pilot-model parameter estimation, CRLB (Appendix);
-* :mod:`~identification.metrics` -- RMSE, WMSE, SMV, coherence, VAF, crossover;
+* :mod:`~identification.metrics` -- RMSE, WMSE, SMV, coherence, VAF (Appendix);
+* :mod:`~identification.margins` -- crossover frequency and phase margin (Sec. V.B.5);
 * :mod:`~identification.plotting` -- Bode plots with confidence bands.
 """
 
@@ -29,7 +30,8 @@ from identification.fit import (
 )
 from identification.fourier import fc_identify
 from identification.frf import FrequencyResponseEstimate
-from identification.metrics import coherence, crossover, crossover_of, frf_statistics
+from identification.margins import crossover, crossover_of
+from identification.metrics import coherence, frf_statistics
 from identification.multisine import Multisine
 from identification.pilot_model import (
     FIT_PARAMETER_NAMES,

@@ -12,17 +12,71 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from identification.atomic import atomic_write_text
 from identification.errors import InputError
 from identification.jsonio import dumps, float_or_nan, to_jsonable
 
-__all__ = ["EstimateFormatError", "FrequencyResponseEstimate"]
+__all__ = ["EstimateFormatError", "FrequencyResponseEstimate", "as_omega", "as_response"]
 
 
 class EstimateFormatError(InputError):
     """A result file (``mlid identify``'s RESULT.json) that does not hold an FRF estimate."""
+
+
+def as_response(name: str, value: ArrayLike) -> NDArray[np.complex128]:
+    """``value`` as a finite complex array whose last axis runs over frequency.
+
+    Parameters
+    ----------
+    name : str
+        The response's name in messages (``"H_est"``, ``"L"``).
+    value : array_like of complex, shape (..., N)
+        A frequency response at ``N`` frequencies (leading axes: runs).
+
+    Raises
+    ------
+    TypeError
+        For values that are not numeric.
+    InputError
+        For a scalar, NaN or infinity.
+    """
+    try:
+        arr = np.asarray(value, dtype=complex)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be numeric; got {type(value).__name__}") from exc
+    if arr.ndim == 0:
+        raise InputError(f"{name} must have at least one frequency; got a scalar")
+    if not np.all(np.isfinite(arr)):
+        bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
+        raise InputError(f"{name} contains {bad} NaN or infinite values")
+    return arr
+
+
+def as_omega(value: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
+    """``value`` as a one-dimensional array of positive, finite frequencies.
+
+    Parameters
+    ----------
+    value : array_like, shape (N,)
+        Frequencies [rad/s].
+    n : int, optional
+        How many frequencies the response at them has.
+
+    Raises
+    ------
+    InputError
+        For another shape, a frequency that is not positive and finite, or not ``n`` of them.
+    """
+    omega = np.asarray(value, dtype=float)
+    if omega.ndim != 1:
+        raise InputError(f"omega must be one-dimensional [rad/s]; got shape {omega.shape}")
+    if not np.all(np.isfinite(omega)) or np.any(omega <= 0):
+        raise InputError(f"omega must be positive and finite [rad/s]; got {omega}")
+    if n is not None and omega.size != n:
+        raise InputError(f"omega has {omega.size} frequencies; the response has {n}")
+    return omega
 
 
 def _floats(v: Any, name: str) -> NDArray[np.float64]:

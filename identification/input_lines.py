@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import as_signal, check_dt, check_not_constant, check_same_shape
 from identification.fourier_errors import ForcingFrequencyError, LeakageError, SamplingError
+from identification.jsonio import to_jsonable
 from identification.multisine import Multisine
 
 __all__ = ["MIN_CONTRAST_DB", "InputFrequencies", "forcing_bins", "input_frequencies"]
@@ -108,15 +109,17 @@ class InputFrequencies:
         return np.isin(self.k, self.target_k)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (bins, window, frequencies in rad/s)."""
-        return {
-            "disturbance_k": self.disturbance_k.tolist(),
-            "target_k": self.target_k.tolist(),
-            "n_samples": self.n_samples,
-            "dt": self.dt,
-            "omega_disturbance": self.omega_disturbance.tolist(),
-            "omega_target": self.omega_target.tolist(),
-        }
+        """JSON-ready description (bins, window [samples, s], frequencies [rad/s])."""
+        return to_jsonable(
+            {
+                "disturbance_k": self.disturbance_k,
+                "target_k": self.target_k,
+                "n_samples": self.n_samples,
+                "dt": self.dt,
+                "omega_disturbance": self.omega_disturbance,
+                "omega_target": self.omega_target,
+            }
+        )
 
 
 def forcing_bins(ms: Multisine, n_samples: int, dt: float) -> NDArray[np.int64]:

@@ -1,4 +1,4 @@
-r"""Validation measures of the seed paper's Appendix and Sec. V.B.5.
+r"""Validation measures of the seed paper's Appendix (Eqs. A1-A3).
 
 * :func:`rmse`, :func:`wmse`, :func:`smv` and :func:`frf_statistics` -- the statistics of
   Eq. (A1) on the input frequencies;
@@ -6,10 +6,11 @@ r"""Validation measures of the seed paper's Appendix and Sec. V.B.5.
   from spectra averaged over runs; :func:`coherence_from_spectra` -- the same from spectra
   a caller has accumulated itself (chunk by chunk, say);
 * :func:`vaf` -- the variance accounted for of Eq. (A3);
-* :func:`crossover` (sampled responses, vectorised over runs) and :func:`crossover_of`
-  (a callable) -- gain-crossover frequency and phase margin of an open loop
-  ``L = H Hc`` (Sec. V.B.5, Fig. 13);
-* :func:`open_loop` and :func:`to_frd` -- small conversions.
+* :func:`to_frd` -- a response as a python-control ``FrequencyResponseData``.
+
+The crossover frequency and phase margin of Sec. V.B.5 (:func:`crossover`,
+:func:`crossover_of`, :func:`open_loop`, :class:`Crossover`, :class:`NoCrossoverWarning`) are
+in :mod:`identification.margins`, and importable from here too.
 
 The error in Eq. (A1)
 ---------------------
@@ -23,32 +24,27 @@ with a 90 deg phase error perfect). ``sigma_i`` is the standard deviation of the
 magnitude ``|H^(j omega_i)|`` (the ``std_mag_*`` of
 :class:`~identification.frf.FrequencyResponseEstimate`: Eqs. (5), (7) for the Fourier
 coefficient method, Eq. (16) for ARX). Both are used consistently by all three statistics.
-
-Crossover and phase margin
---------------------------
-The gain-crossover frequency ``omega_c`` [rad/s] is where ``|L(j omega)|`` falls through 1;
-the phase margin is ``180 deg + angle L(j omega_c)``, wrapped into (-180, 180] deg. Where
-several downward crossings exist, ``which="first"`` (default) takes the lowest-frequency one.
-Where there is **no** crossing in the range, the functions return ``nan`` and issue a
-:class:`NoCrossoverWarning` (rather than raise), so that one bad run of a batch of 10,000 does
-not stop the batch.
 """
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from identification.checks import as_signal, check_dt, check_same_shape
 from identification.errors import InputError
+from identification.frf import as_omega, as_response
 from identification.jsonio import to_jsonable
-from identification.pilot_model import KC_DEFAULT, hc_frf
+from identification.margins import (
+    Crossover,
+    NoCrossoverWarning,
+    crossover,
+    crossover_of,
+    open_loop,
+)
 
 if TYPE_CHECKING:
     from identification.episode import Episode
@@ -72,24 +68,7 @@ __all__ = [
 ]
 
 
-class NoCrossoverWarning(RuntimeWarning):
-    """``|L|`` does not fall through 1 inside the frequency range; the result is ``nan``."""
-
-
 # ----------------------------------------------------------------------------- input checks
-def _finite_complex(name: str, value: ArrayLike) -> NDArray[np.complex128]:
-    try:
-        arr = np.asarray(value, dtype=complex)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be numeric; got {type(value).__name__}") from exc
-    if arr.ndim == 0:
-        raise InputError(f"{name} must have at least one frequency; got a scalar")
-    if not np.all(np.isfinite(arr)):
-        bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
-        raise InputError(f"{name} contains {bad} NaN or infinite values")
-    return arr
-
-
 def _positive_std(name: str, value: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
@@ -97,17 +76,6 @@ def _positive_std(name: str, value: ArrayLike) -> NDArray[np.float64]:
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InputError(f"{name} must be positive and finite at every frequency; got {arr}")
     return arr
-
-
-def _omega(value: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
-    omega = np.asarray(value, dtype=float)
-    if omega.ndim != 1:
-        raise InputError(f"omega must be one-dimensional [rad/s]; got shape {omega.shape}")
-    if not np.all(np.isfinite(omega)) or np.any(omega <= 0):
-        raise InputError(f"omega must be positive and finite [rad/s]; got {omega}")
-    if n is not None and omega.size != n:
-        raise InputError(f"omega has {omega.size} frequencies; the response has {n}")
-    return omega
 
 
 def _broadcast(names: tuple[str, ...], *arrays: NDArray) -> tuple[NDArray, ...]:
@@ -138,7 +106,7 @@ def rmse(H_est: ArrayLike, H_true: ArrayLike) -> NDArray[np.float64] | float:
         RMSE in the unit of ``H``.
     """
     est, true = _broadcast(
-        ("H_est", "H_true"), _finite_complex("H_est", H_est), _finite_complex("H_true", H_true)
+        ("H_est", "H_true"), as_response("H_est", H_est), as_response("H_true", H_true)
     )
     out = np.sqrt(np.mean(np.abs(est - true) ** 2, axis=-1))
     return float(out) if out.ndim == 0 else out
@@ -157,8 +125,8 @@ def wmse(H_est: ArrayLike, H_true: ArrayLike, std_mag: ArrayLike) -> NDArray[np.
     """
     est, true, std = _broadcast(
         ("H_est", "H_true", "std_mag"),
-        _finite_complex("H_est", H_est),
-        _finite_complex("H_true", H_true),
+        as_response("H_est", H_est),
+        as_response("H_true", H_true),
         _positive_std("std_mag", std_mag),
     )
     out = np.mean(np.abs(est - true) ** 2 / std**2, axis=-1)
@@ -273,7 +241,7 @@ def coherence(f: ArrayLike, u: ArrayLike, omega: ArrayLike, dt: float) -> NDArra
     check_same_shape(arrays)
     f_arr, u_arr = arrays["f"], arrays["u"]
     dt = check_dt(dt)
-    om = _omega(omega)
+    om = as_omega(omega)
     if np.any(om >= np.pi / dt):
         raise InputError(f"omega must lie below the Nyquist frequency {np.pi / dt:.4g} rad/s")
     F, U = _dft_at(f_arr, om, dt), _dft_at(u_arr, om, dt)
@@ -404,195 +372,6 @@ def vaf(u: ArrayLike, u_sim: ArrayLike) -> NDArray[np.float64] | float:
     return float(out) if out.ndim == 0 else out
 
 
-# ------------------------------------------------------------------ crossover, phase margin
-@dataclass(frozen=True, eq=False)
-class Crossover:
-    """Gain-crossover frequency and phase margin of an open loop ``L = H Hc``.
-
-    Attributes
-    ----------
-    omega_c : float or ndarray
-        Crossover frequency [rad/s] (``nan`` where there is none in the range).
-    phase_margin_deg : float or ndarray
-        Phase margin ``180 + angle L(j omega_c)`` [deg], wrapped into (-180, 180].
-    """
-
-    omega_c: NDArray[np.float64] | float
-    phase_margin_deg: NDArray[np.float64] | float
-
-    def to_json_dict(self) -> dict[str, Any]:
-        """``{"crossover_rad_s": ..., "phase_margin_deg": ...}`` (``None`` for ``nan``)."""
-        return to_jsonable(
-            {"crossover_rad_s": self.omega_c, "phase_margin_deg": self.phase_margin_deg}
-        )
-
-
-def _wrap_deg(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap angles [deg] into (-180, 180]."""
-    return 180.0 - np.mod(180.0 - x, 360.0)
-
-
-def open_loop(H: ArrayLike, omega: ArrayLike, Kc: float = KC_DEFAULT) -> NDArray[np.complex128]:
-    """Open loop ``L = H Hc`` with ``Hc = Kc / (j omega)^2`` (Fig. 1).
-
-    Parameters
-    ----------
-    H : array_like of complex, shape (..., N)
-        Pilot response ``Hpe`` or ``Hpx`` [control unit / rad] (leading axes: runs).
-    omega : array_like, shape (N,)
-        Frequencies [rad/s], positive.
-    Kc : float
-        Gain of the controlled element [rad/s^2 per control unit].
-    """
-    h = _finite_complex("H", H)
-    om = _omega(omega, h.shape[-1])
-    return h * hc_frf(om, Kc)
-
-
-def crossover(
-    omega: ArrayLike, L: ArrayLike, *, which: Literal["first", "last"] = "first"
-) -> Crossover:
-    r"""Crossover frequency and phase margin from a sampled open loop, vectorised over runs.
-
-    Between the two samples ``omega_i < omega_{i+1}`` that bracket ``|L| = 1`` (``|L_i| >= 1 >
-    |L_{i+1}|``) the crossover is interpolated linearly in log frequency of the log magnitude,
-
-    .. math:: t = \frac{\ln|L_i|}{\ln|L_i| - \ln|L_{i+1}|}, \qquad
-              \ln\omega_c = (1 - t)\ln\omega_i + t\ln\omega_{i+1},
-
-    and the phase, unwrapped along frequency, with the same ``t`` (also linear in
-    ``ln omega``). This is the interpolation between Fourier-coefficient points that the
-    paper blames for the large phase-margin errors of the FC method (Sec. V.B.5); on a dense
-    grid of a continuous response its error is second order in the grid step (use
-    :func:`crossover_of` for a callable).
-
-    Parameters
-    ----------
-    omega : array_like, shape (N,)
-        Frequencies [rad/s], positive, strictly increasing (sort FC points of both forcing
-        functions first).
-    L : array_like of complex, shape (..., N)
-        Open-loop response (leading axes: runs).
-    which : {"first", "last"}
-        Lowest- or highest-frequency downward crossing where there are several.
-
-    Returns
-    -------
-    Crossover
-        Scalars for ``L`` of shape (N,), arrays of shape ``L.shape[:-1]`` otherwise; ``nan``
-        (with a :class:`NoCrossoverWarning`) where ``|L|`` does not fall through 1.
-    """
-    Lc = _finite_complex("L", L)
-    om = _omega(omega, Lc.shape[-1])
-    if om.size < 2 or np.any(np.diff(om) <= 0):
-        raise InputError("omega must hold at least 2 strictly increasing frequencies [rad/s]")
-    if which not in ("first", "last"):
-        raise InputError(f"which must be 'first' or 'last'; got {which!r}")
-    if np.any(Lc == 0):
-        raise InputError("L is zero at some frequency; the log magnitude is undefined")
-    m = np.log(np.abs(Lc))
-    phase = np.unwrap(np.angle(Lc), axis=-1)
-    down = (m[..., :-1] >= 0) & (m[..., 1:] < 0)
-    has = np.any(down, axis=-1)
-    if which == "first":
-        i = np.argmax(down, axis=-1)
-    else:
-        i = down.shape[-1] - 1 - np.argmax(down[..., ::-1], axis=-1)
-    take = np.expand_dims(i, -1)
-    m0 = np.take_along_axis(m, take, -1)[..., 0]
-    m1 = np.take_along_axis(m, take + 1, -1)[..., 0]
-    p0 = np.take_along_axis(phase, take, -1)[..., 0]
-    p1 = np.take_along_axis(phase, take + 1, -1)[..., 0]
-    lw = np.log(om)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = m0 / (m0 - m1)
-    omega_c = np.exp(lw[i] + t * (lw[i + 1] - lw[i]))
-    pm = _wrap_deg(180.0 + np.degrees(p0 + t * (p1 - p0)))
-    omega_c = np.where(has, omega_c, np.nan)
-    pm = np.where(has, pm, np.nan)
-    n_missing = int(np.size(has) - np.count_nonzero(has))
-    if n_missing:
-        warnings.warn(
-            f"|L| does not fall through 1 between {om[0]:.4g} and {om[-1]:.4g} rad/s in "
-            f"{n_missing} of {np.size(has)} responses; crossover and phase margin set to nan",
-            NoCrossoverWarning,
-            stacklevel=2,
-        )
-    if omega_c.ndim == 0:
-        return Crossover(omega_c=float(omega_c), phase_margin_deg=float(pm))
-    return Crossover(omega_c=omega_c, phase_margin_deg=pm)
-
-
-def crossover_of(
-    L: Callable[[NDArray[np.float64]], ArrayLike],
-    omega_range: tuple[float, float] = (0.01, 100.0),
-    *,
-    n_grid: int = 2000,
-    which: Literal["first", "last"] = "first",
-    xtol: float = 1e-12,
-) -> Crossover:
-    """Crossover frequency and phase margin of a continuous open loop given as a callable.
-
-    ``L`` is evaluated on a log-spaced grid of ``n_grid`` points over ``omega_range``; the
-    bracketing interval of the chosen downward crossing of ``|L| = 1`` is then refined with
-    Brent's method on ``ln|L|`` as a function of ``ln omega``, and the phase is evaluated at
-    the root.
-
-    Parameters
-    ----------
-    L : callable
-        ``L(omega) -> complex array of shape (n,)`` for ``omega`` [rad/s] of shape (n,), e.g.
-        ``lambda w: params.Hpe(w) * hc_frf(w)``.
-    omega_range : (float, float)
-        Search range [rad/s].
-    n_grid : int
-        Grid points (must resolve separate crossings).
-    which : {"first", "last"}
-        See :func:`crossover`.
-    xtol : float
-        Tolerance on ``ln omega_c``.
-
-    Returns
-    -------
-    Crossover
-        Scalars; ``nan`` with a :class:`NoCrossoverWarning` where there is no crossing.
-    """
-    lo, hi = (float(v) for v in omega_range)
-    if not (0 < lo < hi and np.isfinite(hi)):
-        raise InputError(f"omega_range must be 0 < low < high [rad/s]; got {omega_range}")
-    if n_grid < 2:
-        raise InputError(f"n_grid must be at least 2; got {n_grid}")
-    grid = np.geomspace(lo, hi, n_grid)
-    values = _finite_complex("L(omega)", L(grid))
-    if values.shape != grid.shape:
-        raise InputError(f"L(omega) must return shape {grid.shape}; got {values.shape}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NoCrossoverWarning)
-        coarse = crossover(grid, values, which=which)
-    if np.isnan(coarse.omega_c):
-        warnings.warn(
-            f"|L| does not fall through 1 between {lo:.4g} and {hi:.4g} rad/s; "
-            "crossover and phase margin set to nan",
-            NoCrossoverWarning,
-            stacklevel=2,
-        )
-        return coarse
-    i = int(np.searchsorted(grid, coarse.omega_c)) - 1
-    i = min(max(i, 0), n_grid - 2)
-
-    def log_mag(s: float) -> float:
-        return float(np.log(np.abs(np.asarray(L(np.array([np.exp(s)])))[0])))
-
-    a, b = np.log(grid[i]), np.log(grid[i + 1])
-    if log_mag(a) == 0.0:
-        s_c = a
-    else:
-        s_c = brentq(log_mag, a, b, xtol=xtol)
-    w_c = float(np.exp(s_c))
-    phase_c = float(np.angle(np.asarray(L(np.array([w_c])))[0]))  # the wrap makes any branch do
-    return Crossover(omega_c=w_c, phase_margin_deg=float(_wrap_deg(180.0 + np.degrees(phase_c))))
-
-
 # ------------------------------------------------------------------------- python-control
 def to_frd(omega: ArrayLike, H: ArrayLike, name: str | None = None, *, smooth: bool = False) -> Any:
     """A single response as ``control.FrequencyResponseData``.
@@ -614,10 +393,10 @@ def to_frd(omega: ArrayLike, H: ArrayLike, name: str | None = None, *, smooth: b
     """
     import control
 
-    h = _finite_complex("H", H)
+    h = as_response("H", H)
     if h.ndim != 1:
         raise InputError(
             f"to_frd takes one response of shape (N,); got {h.shape} (pick a run: estimate.run(i))"
         )
-    om = _omega(omega, h.size)
+    om = as_omega(omega, h.size)
     return control.FrequencyResponseData(h, om, smooth=smooth, name=name)
