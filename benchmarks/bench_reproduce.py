@@ -83,10 +83,11 @@ def baseline(runs: int) -> float:
     from agents.pilot_model import PilotModelPilot
     from agents.remnant import unit_remnant
     from agents.simulation import remnant_gains
-    from identification.arx import RECOMMENDED_ORDERS, RECOMMENDED_RATE, arx_identify
+    from identification.arx import arx_identify
     from identification.episode import Episode
     from identification.fit import fit_pilot_model
     from identification.fourier import fc_identify
+    from identification.paper import RECOMMENDED_ORDERS, RECOMMENDED_RATE
     from mlid_env import RollTrackingEnv
     from mlid_env.task import TrackingTask
 
@@ -118,7 +119,13 @@ def baseline(runs: int) -> float:
         nw = n0[task.run_in_steps :, 0]
         g = remnant_gains(det["u"], noise["u"][:, None], nw[:, None], 0.1)[0]
         sig = {k: det[k] + g * noise[k] for k in det}
-        ep = Episode(t=task.dt * np.arange(8192), dt=task.dt, **sig)
+        ep = Episode(
+            t=task.dt * np.arange(8192),
+            dt=task.dt,
+            target=task.target,
+            disturbance=task.disturbance,
+            **sig,
+        )
         fc = fc_identify(ep)
         arx = arx_identify(
             ep, orders=RECOMMENDED_ORDERS, resample_to=RECOMMENDED_RATE, omega=fc.omega
