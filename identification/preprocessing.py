@@ -1,0 +1,281 @@
+"""Preprocessing of recorded episodes for the polynomial models: band, resampling, averaging.
+
+* :func:`input_omega` -- the input frequencies of an episode's forcing functions;
+* :func:`resample_episode`, :func:`resample_signals` -- the anti-aliasing filter and
+  resampling of Sec. IV.D of the seed paper;
+* :func:`prepare_episode` -- the steps that :func:`~identification.arx.arx_identify` and
+  :func:`~identification.pem.pem_identify` share before the fit: time-domain averaging
+  (Sec. III.D), resampling and the frequencies at which the FRFs are given.
+
+Nothing here assumes the paper's experiment: the input band is read from the episode's
+forcing-function definitions or given by the caller (for the paper's data,
+:data:`identification.paper.PAPER_MAX_INPUT_OMEGA` and
+:data:`identification.paper.RECOMMENDED_RATE`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from fractions import Fraction
+from typing import Any, NamedTuple
+
+import numpy as np
+import scipy.signal
+from numpy.typing import ArrayLike, NDArray
+
+from identification.checks import SignalError
+from identification.episode import Episode
+from identification.errors import InputError
+
+__all__ = [
+    "PreparedEpisode",
+    "input_omega",
+    "prepare_episode",
+    "resample_episode",
+    "resample_signals",
+]
+
+
+def input_omega(episode: Episode) -> NDArray[np.float64] | None:
+    """The sorted input frequencies [rad/s] of the episode's forcing functions, if known.
+
+    Parameters
+    ----------
+    episode : Episode
+        Recorded runs; its ``target`` and ``disturbance`` multisine definitions (Table 2 of
+        the seed paper for the paper's experiment) are read where present.
+
+    Returns
+    -------
+    ndarray or None
+        Both forcing functions' frequencies, sorted [rad/s]; ``None`` if the episode carries
+        neither definition.
+    """
+    parts = [ms.omega for ms in (episode.target, episode.disturbance) if ms is not None]
+    if not parts:
+        return None
+    return np.unique(np.concatenate(parts))
+
+
+def _check_rate(rate: Any) -> float:
+    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
+        raise TypeError(f"rate must be a number [Hz]; got {rate!r}")
+    if not np.isfinite(rate) or rate <= 0:
+        raise InputError(f"rate must be a positive sample rate [Hz]; got {rate}")
+    return float(rate)
+
+
+def _input_band(episode: Episode, max_input_omega: float | None) -> float:
+    """The highest input frequency [rad/s]: given, or read from the forcing functions."""
+    if max_input_omega is not None:
+        w = float(max_input_omega)
+        if not np.isfinite(w) or w <= 0:
+            raise InputError(
+                f"max_input_omega must be a positive frequency [rad/s]; got {max_input_omega}"
+            )
+        return w
+    w_in = input_omega(episode)
+    if w_in is None:
+        raise InputError(
+            "the episode carries no forcing-function definitions (target, disturbance), so "
+            "its input band is unknown; give max_input_omega, the highest frequency of its "
+            "forcing functions [rad/s]"
+        )
+    return float(w_in.max())
+
+
+def resample_episode(
+    episode: Episode,
+    rate: float,
+    *,
+    max_input_omega: float | None = None,
+    trim: bool = True,
+) -> Episode:
+    """Anti-aliasing filter and resampling of every signal to ``rate`` [Hz] (Sec. IV.D).
+
+    ``scipy.signal.resample_poly`` with the rational factor ``up/down`` of the two rates:
+    a linear-phase (Kaiser-window, beta 5) FIR low-pass applied with its delay compensated,
+    i.e. zero phase, whose cutoff is the *new* Nyquist frequency, as Sec. IV.D asks
+    ("higher than or equal to the Nyquist frequency of the resampled signal"). All signals
+    pass the same filter, so the relations between ``e``, ``x`` and ``u`` (the FRFs) are
+    unchanged; only the noise spectrum the ARX model sees changes (Eq. 15). For the paper's
+    data :data:`identification.paper.RECOMMENDED_RATE` (10 Hz) is the rate to use.
+
+    Parameters
+    ----------
+    episode : Episode
+        Recorded runs.
+    rate : float
+        New sample rate [Hz]; ``dt_new = 1 / rate``.
+    max_input_omega : float, optional
+        Highest frequency that must stay below the new Nyquist frequency [rad/s]. By default
+        the highest frequency of the episode's forcing functions; an episode without
+        forcing-function definitions needs it given (16.3 rad/s,
+        :data:`identification.paper.PAPER_MAX_INPUT_OMEGA`, for the paper's Table 2).
+    trim : bool
+        Drop the samples at both ends within the filter's half length (``10 * max(up, down)``
+        input samples), where the filter's zero padding distorts the signals.
+
+    Raises
+    ------
+    InputError
+        If the new Nyquist frequency ``pi * rate`` is below ``max_input_omega``, the rate is
+        not a positive number, or the input band is neither given nor in the episode.
+    """
+    if not isinstance(episode, Episode):
+        raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
+    rate = _check_rate(rate)
+    band = _input_band(episode, max_input_omega)
+    nyquist = np.pi * rate
+    if nyquist < band:
+        raise InputError(
+            f"resampling to {rate} Hz puts the Nyquist frequency at {nyquist:.2f} rad/s, below "
+            f"the highest input frequency {band:.2f} rad/s; use a rate of at least "
+            f"{band / np.pi:.2f} Hz"
+        )
+    if Fraction(rate * episode.dt).limit_denominator(1000) == 1:
+        return episode
+    sig, dt_new, first = resample_signals(episode.signals(), episode.dt, rate, trim=trim)
+    n_new = next(iter(sig.values())).shape[-1]
+    t = episode.t[0] + dt_new * np.arange(first, first + n_new)
+    meta = {**episode.metadata, "resampled_from_dt": episode.dt, "resampled_to_hz": rate}
+    return dataclasses.replace(episode, t=t, dt=dt_new, metadata=meta, **sig)
+
+
+def resample_signals(
+    signals: dict[str, NDArray[np.float64]], dt: float, rate: float, *, trim: bool = True
+) -> tuple[dict[str, NDArray[np.float64]], float, int]:
+    """The resampling of :func:`resample_episode` for a dict of ``(..., samples)`` arrays.
+
+    No checks of the rate against the input frequencies (the caller does them).
+
+    Parameters
+    ----------
+    signals : dict of str to ndarray, each of shape (..., samples)
+        Signals sampled at ``dt`` (``u`` [control unit], ``e``, ``x`` [rad], ...).
+    dt : float
+        Their sample time [s].
+    rate : float
+        New sample rate [Hz].
+    trim : bool
+        Drop the filter's transient at both ends (see :func:`resample_episode`).
+
+    Returns
+    -------
+    signals : dict of str to ndarray
+        The resampled signals.
+    dt_new : float
+        The new sample time [s].
+    first : int
+        Index (at the new rate) of the first sample kept after trimming.
+
+    Raises
+    ------
+    SignalError
+        If fewer than two samples remain.
+    """
+    ratio = Fraction(float(rate) * dt).limit_denominator(1000)
+    up, down = ratio.numerator, ratio.denominator
+    dt_new = dt * down / up
+    sig = {}
+    for k, v in signals.items():
+        if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
+            # Time-major memory (as simulations record it): filter along the contiguous axis.
+            sig[k] = scipy.signal.resample_poly(v.T, up, down, axis=0).T
+        else:
+            sig[k] = scipy.signal.resample_poly(v, up, down, axis=-1)
+    n_new = next(iter(sig.values())).shape[-1]
+    cut = math.ceil(10 * max(up, down) / down) if trim else 0
+    if n_new - 2 * cut < 2:
+        raise SignalError(
+            f"resampling to {rate} Hz leaves {n_new - 2 * cut} samples; the record is too short"
+        )
+    sl = slice(cut, n_new - cut)
+    return {k: v[..., sl] for k, v in sig.items()}, dt_new, cut
+
+
+class PreparedEpisode(NamedTuple):
+    """An episode ready for a polynomial-model fit (:func:`prepare_episode`).
+
+    Attributes
+    ----------
+    episode : Episode
+        The runs after averaging and resampling.
+    omega : ndarray, shape (nf,)
+        Frequencies of the FRFs [rad/s], ascending, below the Nyquist frequency.
+    settings : dict
+        What was done (``dt_original``, ``averaged_runs``, ``resample_to``, ``dt``, the
+        ``x'`` convention), for the estimate's ``settings``.
+    """
+
+    episode: Episode
+    omega: NDArray[np.float64]
+    settings: dict[str, Any]
+
+
+def _frf_omega(episode: Episode, omega: ArrayLike | None) -> NDArray[np.float64]:
+    """The FRF frequencies [rad/s]: given (sorted), the inputs', or a log grid."""
+    if omega is None:
+        w = input_omega(episode)
+        if w is None:
+            hi = min(30.0, 0.95 * np.pi / episode.dt)
+            w = np.logspace(-1, np.log10(hi), 100)
+    else:
+        w = np.asarray(omega, dtype=float)
+        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise InputError(f"omega must be a 1-D array of positive frequencies [rad/s]; got {w}")
+        w = np.sort(w)
+    nyq = np.pi / episode.dt
+    if w.max() > nyq:
+        raise InputError(
+            f"omega reaches {w.max():.3g} rad/s, above the Nyquist frequency {nyq:.3g} rad/s "
+            f"of the data (dt = {episode.dt} s)"
+        )
+    return w
+
+
+def prepare_episode(
+    episode: Episode,
+    average: bool = False,
+    resample_to: float | None = None,
+    max_input_omega: float | None = None,
+    omega: ArrayLike | None = None,
+) -> PreparedEpisode:
+    """Average, resample and choose the FRF frequencies, as the ARX and PEM entries do.
+
+    Parameters
+    ----------
+    episode : Episode
+        Recorded runs of one condition.
+    average : bool
+        Average the runs in the time domain first (Sec. III.D): one run remains.
+    resample_to : float, optional
+        New sample rate [Hz] (:func:`resample_episode`, Sec. IV.D); ``None`` keeps the rate.
+    max_input_omega : float, optional
+        Highest input frequency [rad/s] for the resampling check, for an episode that does not
+        carry its forcing functions.
+    omega : array_like, optional
+        FRF frequencies [rad/s]; by default the episode's input frequencies (both forcing
+        functions, sorted) when known, else 100 log-spaced points from 0.1 rad/s to
+        ``min(30, 0.95 Nyquist)`` rad/s.
+
+    Raises
+    ------
+    InputError
+        For frequencies that are not positive or lie above the Nyquist frequency, or a
+        resampling that :func:`resample_episode` refuses.
+    """
+    if not isinstance(episode, Episode):
+        raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
+    settings: dict[str, Any] = {"dt_original": episode.dt}
+    if average:
+        settings["averaged_runs"] = episode.n_runs
+        episode = episode.average()
+    if resample_to is not None:
+        episode = resample_episode(episode, resample_to, max_input_omega=max_input_omega)
+    settings["resample_to"] = None if resample_to is None else float(resample_to)
+    settings["dt"] = episode.dt
+    w = _frf_omega(episode, omega)
+    settings["x_input"] = "x' = -x, so Bx/A is Hpx of Eq. (1) with its sign"
+    return PreparedEpisode(episode, w, settings)
