@@ -1,4 +1,5 @@
-"""Benchmark of the MISO ARX identification (identification/arx.py); prints times, no asserts.
+"""Benchmark of the MISO ARX identification (identification/arx.py, order_search.py); prints
+times, no asserts.
 
 1. Order and delay search over the default grid for one 8192-sample run (100 Hz) and for the
    same run resampled to 10 Hz: the QR-subset method of :func:`arx_order_search` against a
@@ -40,14 +41,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import numpy as np  # noqa: E402
 
 from agents.simulation import simulate_pilot_model  # noqa: E402
-from identification.arx import (  # noqa: E402
-    RECOMMENDED_ORDERS,
-    RECOMMENDED_RATE,
-    ArxGrid,
-    arx_fit,
-    arx_order_search,
-    resample_episode,
-)
+from identification.arx import arx_fit  # noqa: E402
+from identification.order_search import ArxGrid, arx_order_search  # noqa: E402
+from identification.paper import RECOMMENDED_ORDERS, RECOMMENDED_RATE  # noqa: E402
+from identification.preprocessing import resample_episode  # noqa: E402
 
 
 def best_of(fn, repeat: int = 3) -> float:
