@@ -456,10 +456,11 @@ def test_analytic_std_on_the_simulated_loop(paper_fc: dict) -> None:
     from the derivation's assumptions; the formula itself is checked on the periodic loop.
 
     * r1 >= 10 below 10 rad/s: analytic / MC complex std 0.73-1.26 for seeds 1-3 (0.94-1.02
-      on the periodic loop). Each run's remnant is scaled to the ratio r = 0.1 of that run
-      (less spread than a free Gaussian remnant, ratios above 1), and it is not periodic in
-      the window: its leakage adds noise to X that the equations ignore (ratios below 1,
-      growing towards 10 rad/s). Bound 0.65-1.4.
+      on the periodic loop). The remnant is not periodic in the window: its leakage adds
+      noise to X that the equations ignore (ratios below 1, growing towards 10 rad/s). The
+      ratios above 1 (2-5 rad/s) are not explained here; a likely cause, not verified, is the
+      per-run scaling of the remnant to r = 0.1, which spreads the runs less than a free
+      Gaussian remnant would. Bound 0.65-1.4.
     * 10-14 rad/s: that leakage dominates X's noise (x - Hc u is >90 % of it); the MC spread
       exceeds the equations by up to 1/0.47: 0.47-0.86 for seeds 1-3. Bound 0.4-1: unmodelled
       noise can only make the analytic std too small.
