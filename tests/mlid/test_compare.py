@@ -1,4 +1,9 @@
-"""compare_pilots and ``mlid compare``: the pilot model against the shipped RL agent (issue 5)."""
+"""compare_pilots and ``mlid compare``: the pilot model against the shipped RL agent.
+
+Known answers: the Table 1 pilot's analytic open loops (``crossover_of`` on the pilot model's
+FRF) and the shipped agent's policy linearised at zero. Figures the comparison produced once
+are pinned in ``tests/regression/test_compare_regression.py``, not here.
+"""
 
 from __future__ import annotations
 
@@ -14,15 +19,18 @@ from numpy.testing import assert_allclose
 from agents.rl.agent import Agent, load_agent, simulate_agent
 from agents.simulation import simulate_pilot_model
 from identification import Episode, PilotModelParameters, crossover_of, hc_frf
+from identification.errors import InputError, MlidError
+from identification.fit import FitSettings
+from mlid.cli.common import CliError
 from mlid.cli.compare import add_compare_arguments, run_compare
 from mlid.compare import (
     FILES,
+    CompareError,
+    ForcingMismatchError,
     PilotComparison,
     compare_pilots,
 )
 
-#: Table 1 pilot's open loops (continuous, crossover_of): Hpe Hc 2.0695 rad/s, 36.60 deg;
-#: Hpx Hc 1.0598 rad/s.
 TRUE = PilotModelParameters()
 
 
@@ -65,95 +73,108 @@ def _linearised_agent(agent: Agent) -> tuple[np.ndarray, float]:
 def test_pilot_model_crossover_and_agreement(comparison: PilotComparison) -> None:
     pm = comparison["pilot model"]
     assert pm.status == "ok", (pm.failures, pm.warnings)
+    assert pm.reason is None
+    # The known answer: Table 1's pilot model, continuous, in the loop with Hc = Kc / s^2.
     true_e = crossover_of(lambda w: TRUE.Hpe(w) * hc_frf(w))
-    assert_allclose([true_e.omega_c, true_e.phase_margin_deg], [2.069, 36.6], atol=0.01)
+    true_x = crossover_of(lambda w: TRUE.Hpx(w) * hc_frf(w))
     # Tolerances from 30 seeds of this set-up (20 runs averaged, r = 0.1, ARX (8,8,8,3,2) at
-    # 10 Hz): the ARX estimate on the dense grid gives 2.055 +- 0.081 rad/s (std) and
-    # 37.5 +- 2.3 deg, the fitted model 2.066 +- 0.030 rad/s and 36.2 +- 1.0 deg; the bounds
-    # are about |bias| + 3 std. Seed 0: 2.017 rad/s, 36.2 deg (ARX); 2.048 rad/s, 35.0 deg.
+    # 10 Hz): the ARX estimate on the dense grid gave 2.055 +- 0.081 rad/s (std) and
+    # 37.5 +- 2.3 deg, the fitted model 2.066 +- 0.030 rad/s and 36.2 +- 1.0 deg; each bound
+    # is about |bias| + 3 std of that spread.
     arx, fit = pm.crossovers["arx"]["Hpe"], pm.crossovers["fit"]["Hpe"]
     assert_allclose(arx.omega_c, true_e.omega_c, atol=0.25)
     assert_allclose(arx.phase_margin_deg, true_e.phase_margin_deg, atol=8.0)
     assert_allclose(fit.omega_c, true_e.omega_c, atol=0.1)
     assert_allclose(fit.phase_margin_deg, true_e.phase_margin_deg, atol=3.5)
-    # Hpx Hc: the fitted model gives 1.055 +- 0.023 rad/s over the 30 seeds.
-    assert_allclose(pm.crossovers["fit"]["Hpx"].omega_c, 1.0598, atol=0.08)
+    # Hpx Hc: the fitted model gave 1.055 +- 0.023 rad/s over the 30 seeds (|bias| + 3 std).
+    assert_allclose(pm.crossovers["fit"]["Hpx"].omega_c, true_x.omega_c, atol=0.08)
+    # True crossovers lie inside the input band (0.38-16.3 rad/s, Table 2): not extrapolated.
     assert not any(pm.extrapolated["arx"].values())
-    # FC and ARX agree within 2 combined std at 71-100 % of the 24 input frequencies over the
-    # 30 seeds (mean 85 % for Hpe, 84 % for Hpx; seed 0: 79 %, 79 %). FC's interpolation bias
-    # (README: up to 24 % / 41 % noise-free) is what fails the others.
+    # Two unbiased estimates with Gaussian errors would agree within 2 combined std at about
+    # 95 % of the frequencies; FC's interpolation bias lowers that (71-100 % over the 30
+    # seeds, mean 85 % for Hpe, 84 % for Hpx): 60 % lies below the lowest seen.
     assert pm.agreement["Hpe"] >= 0.6 and pm.agreement["Hpx"] >= 0.6
-    assert pm.hpx_nonzero is True
-    assert pm.rms_e == pytest.approx(0.0717, abs=0.003)  # 0.067-0.072 rad over the seeds
+    assert pm.hpx_nonzero is True  # Table 1: Km = 0.27, the motion loop is there
+    # By construction: 20 runs recorded, Table 2's 12 + 12 input frequencies.
     assert pm.n_runs == 20 and pm.arx is not None and pm.arx.omega.size == 24
 
 
 # ---------------------------------------------------------------------- the RL agent
 def test_shipped_agent(comparison: PilotComparison, agent: Agent, agent_runs: Episode) -> None:
-    # Measured (seed 0, 5 identical runs, ARX (8,8,8,3,2) at 10 Hz):
-    #   RMS e 0.000195 rad (pilot model 0.0717 rad: 367 times smaller), RMS u 0.147 (0.117).
-    #   Hpe is a PD law: 555 + 39.2 s control units per rad (policy gradient at zero), so
-    #   |Hpe Hc| is still 12.6 at the highest input frequency (16.3 rad/s): the FC points do
-    #   not cross; the linearised policy crosses at 157 rad/s with 85 deg phase margin,
-    #   beyond even the ARX model's Nyquist frequency (31.4 rad/s). The ARX estimate on the
-    #   dense grid crosses at 25.6 rad/s, 23.3 deg and the fitted model at 64.7 rad/s,
-    #   -24.7 deg: both extrapolated and flagged so.
-    #   Hpx Hc: 0.80 rad/s, 80.5 deg (ARX), 0.59 rad/s, 104 deg (fit), 0.55 rad/s, 83 deg
-    #   (FC points); linearised policy 0.60 rad/s, 86 deg.
-    #   Hpx is non-zero (|Hpx| > 2 std at 24/24 frequencies in FC and ARX): the agent
-    #   observes the roll rate and acceleration (motion_cues) and uses them.
-    #   FC and ARX agree within 2 combined std at 2/24 (Hpe) and 11/24 (Hpx) frequencies:
-    #   noise-free, both stds are tiny next to the methods' biases (FC's interpolation,
-    #   ARX's unstable A(q): its simulation diverges, VAF not finite).
-    #   The pilot-model fit ends on the bounds Kv = 100 (upper), tau_v = 0, omega_nm = 40
-    #   (upper): a 555-gain, zero-delay pilot lies outside the model's box (VAF 64 / 70 %).
-    pm, ag = comparison["pilot model"], comparison["agent"]
+    """The shipped agent against its own policy, linearised at zero (noise-free runs)."""
+    ag = comparison["agent"]
     assert ag.failures == {} and ag.status == "warning"
-    assert ag.rms_e < 0.01 * pm.rms_e
     assert agent_runs.metadata["settings"]["motion_cues"] is True
-    assert ag.hpx_nonzero is True
-    # The known answer: the policy linearised at zero. FC (noise-free, interpolation only)
-    # is within 7.8 % of it for Hpe and 31 % for Hpx at the 24 input frequencies (README:
-    # the default interpolation alone costs up to 24 % / 41 %).
+    assert ag.hpx_nonzero is True  # it observes roll rate and acceleration and uses them
     g, dt = _linearised_agent(agent)
     w = ag.fc.omega
     jw = 1j * w
     lin_pe = g[0] + g[1] * jw
     lin_px = -(g[2] * jw + g[3] * jw * (1 - np.exp(-jw * dt)) / dt)
+    # FC on noise-free runs errs by its interpolation only: measured up to 7.8 % (Hpe) and
+    # 31 % (Hpx) off the linearised policy at the 24 input frequencies, below the 24 % /
+    # 41 % the default interpolation costs at most (README).
     assert_allclose(np.abs(ag.fc.Hpe), np.abs(lin_pe), rtol=0.1)
     assert_allclose(np.abs(ag.fc.Hpx), np.abs(lin_px), rtol=0.4)
+    # The linearised PD law crosses beyond the 10 Hz ARX model's Nyquist frequency: every
+    # estimate's crossover is extrapolated, and the FC points do not cross at all.
     lin = crossover_of(lambda w: (g[0] + g[1] * 1j * w) * hc_frf(w), (1.0, 1000.0))
-    assert lin.omega_c > np.pi * 10.0  # beyond the 10 Hz ARX model's Nyquist frequency
+    assert lin.omega_c > np.pi * 10.0
     assert np.abs(ag.fc.Hpe[-1] * hc_frf(w[-1])) > 5  # no crossing among the input frequencies
     assert np.isnan(ag.crossovers["fc"]["Hpe"].omega_c)
     assert ag.extrapolated["arx"]["Hpe"] and ag.extrapolated["fit"]["Hpe"]
+    # Its gain lies above the fit's box for Kv: the fit must end on that bound.
+    assert g[0] > FitSettings().bounds["Kv"][1]
     assert any("parameters on their bounds" in w_ and "Kv upper" in w_ for w_ in ag.warnings)
-    assert ag.agreement["Hpe"] < 0.5  # noise-free: the bands are far narrower than the biases
+    # Noise-free, both methods' std are far below their biases: the bands cannot overlap at
+    # most frequencies.
+    assert ag.agreement["Hpe"] < 0.5
 
 
-# ------------------------------------------------------------------ failures recorded
+# --------------------------------------------------------------- failures recorded
 @pytest.mark.filterwarnings("ignore::scipy.signal.BadCoefficients")  # Km = 0: zero numerator
-def test_failing_pilots_do_not_stop_the_comparison(pilot_runs: Episode) -> None:
-    no_motion = simulate_pilot_model(20, remnant_ratio=0.1, params=PilotModelParameters(Km=0.0))
+def test_a_pilot_that_cannot_be_identified_is_marked_failed(pilot_runs: Episode) -> None:
     two = pilot_runs.stacked()
     ft = two.ft[:2].copy()
     ft[1] = np.roll(ft[1], 100)  # the second run sees another target: cannot be averaged
     signals = {k: v[:2] for k, v in two.signals().items()}
     mixed = dataclasses.replace(two, **{**signals, "ft": ft})
-    result = compare_pilots([no_motion, mixed, pilot_runs], ["no motion", "mixed", "model"])
-    nm, bad, ok = result.pilots
-    # No motion feedback: Hpx = 0, and 2 (FC) / 6 (ARX) of the 24 frequencies have
-    # |Hpx| > 2 std (seed 0; seeds 0-14 give at most 42 % in both, see mlid.compare).
-    assert nm.hpx_nonzero is False and nm.failures == {}
-    assert np.isnan(nm.crossovers["fit"]["Hpx"].omega_c)  # |Hpx Hc| never reaches 1
+    no_motion = simulate_pilot_model(20, remnant_ratio=0.1, params=PilotModelParameters(Km=0.0))
+    result = compare_pilots([mixed, no_motion], ["mixed", "no motion"])
+    bad, nm = result.pilots
     assert bad.status == "failed" and "same forcing functions" in bad.failures["average"]
+    assert bad.reason.startswith("average: the runs have different ft")
     assert bad.fc is None and bad.arx is None and bad.fit is None
-    assert ok.status == "ok"
+    # The failed pilot does not stop the next. No motion feedback: Hpx = 0, so |Hpx| > 2 std
+    # at fewer than half of the frequencies (seeds 0-14: at most 42 % in FC and ARX alike).
+    assert nm.failures == {} and nm.hpx_nonzero is False
+    assert np.isnan(nm.crossovers["fit"]["Hpx"].omega_c)  # fitted Km ~ 0: |Hpx Hc| < 1
     rows = result.table()
-    assert [r["status"] for r in rows] == ["warning", "failed", "ok"]
-    assert rows[1]["Kv"] is None and "average" in rows[1]["failures"]
-    json.dumps(result.to_json_dict(), allow_nan=False)
-    assert "**mixed** (average)" in result.to_markdown()
+    assert [r["status"] for r in rows] == ["failed", "warning"]  # Km = 0 is on its bound
+    assert rows[0]["Kv"] is None and rows[0]["reason"] == bad.reason and rows[1]["reason"] is None
+    d = json.loads(json.dumps(result.to_json_dict(), allow_nan=False))
+    assert d["pilots"][0]["status"] == "failed" and d["pilots"][0]["reason"] == bad.reason
+    assert f"- **mixed**: status: failed, reason: {bad.reason}" in result.to_markdown()
+
+
+def test_only_project_errors_mark_a_pilot_failed(agent_runs: Episode, monkeypatch) -> None:
+    import mlid.compare.identify as identify
+
+    def project_error(*args, **kwargs):
+        raise InputError("FC cannot be formed\nhere")
+
+    monkeypatch.setattr(identify, "fc_identify", project_error)
+    monkeypatch.setattr(identify, "fit_pilot_model", project_error)  # keeps the test short
+    p = compare_pilots([agent_runs], ["agent"]).pilots[0]
+    assert p.status == "failed" and p.fc is None and p.arx is not None
+    assert p.failures["fc"] == "FC cannot be formed\nhere"
+
+    def bug(*args, **kwargs):
+        raise ValueError("boom")
+
+    monkeypatch.setattr(identify, "fc_identify", bug)
+    with pytest.raises(ValueError, match="boom"):
+        compare_pilots([agent_runs], ["agent"])
 
 
 def test_outputs(comparison: PilotComparison, tmp_path: Path) -> None:
@@ -162,12 +183,15 @@ def test_outputs(comparison: PilotComparison, tmp_path: Path) -> None:
     assert {"rms_e_rad", "Kv", "Kv_std", "Hpe_crossover_arx_rad_s", "agreement_Hpx"} <= set(rows[0])
     md = comparison.to_markdown()
     assert "| quantity | pilot model | agent |" in md and "(extrapolated)" in md
+    assert "| status | ok | warning |" in md
     d = json.loads(json.dumps(comparison.to_json_dict(), allow_nan=False))
-    assert d["pilots"][1]["crossover"]["fc"]["Hpe"]["crossover_rad_s"] is None
+    assert d["pilots"][1]["crossover"]["fc"]["Hpe"]["crossover_rad_s"] is None  # no crossing
     assert len(d["pilots"][0]["arx"]["omega"]) == 24
     fig = comparison.bode(tmp_path / "bode.png")
-    assert (tmp_path / "bode.png").stat().st_size > 10_000
-    assert len(fig.axes) == 4
+    assert (tmp_path / "bode.png").read_bytes()[:4] == b"\x89PNG"
+    assert len(fig.axes) == 4  # |Hpe|, |Hpx|, phase Hpe, phase Hpx
+    labels = {text.get_text() for text in fig.axes[0].get_legend().get_texts()}
+    assert labels == {"pilot model", "agent"}
 
 
 # ---------------------------------------------------------------------- command line
@@ -179,7 +203,7 @@ def _args(files: list[str], out: Path, labels: str | None = None) -> argparse.Na
 
 
 def test_mlid_compare_writes_three_files(
-    pilot_runs: Episode, agent_runs: Episode, tmp_path: Path
+    comparison: PilotComparison, pilot_runs: Episode, agent_runs: Episode, tmp_path: Path
 ) -> None:
     a = str(pilot_runs.save(tmp_path / "model.npz"))
     b = str(agent_runs.save(tmp_path / "agent.npz"))
@@ -191,47 +215,100 @@ def test_mlid_compare_writes_three_files(
     assert d["pilots"][0]["source"] == a
     assert "| quantity | pilot model | PPO agent |" in (out / "compare.md").read_text()
     assert (out / "bode.png").read_bytes()[:4] == b"\x89PNG"
-    # Files identified from disk give the same figures as the episodes in memory.
-    again = compare_pilots([pilot_runs])
-    assert d["table"][0]["Kv"] == pytest.approx(again.table()[0]["Kv"], rel=1e-9)
-    assert run_compare(_args([a], out)) == 0  # default label: the file stem
-    assert json.loads((out / "compare.json").read_text())["pilots"][0]["label"] == "model"
+    # The .npz round trip is exact: the files give the figures of the episodes in memory.
+    assert d["table"][0]["Kv"] == comparison.table()[0]["Kv"]
+    assert (
+        d["table"][1]["Hpe_crossover_arx_rad_s"]
+        == (comparison.table()[1]["Hpe_crossover_arx_rad_s"])
+    )
+    assert run_compare(_args([b], out)) == 0  # default label: the file stem
+    assert json.loads((out / "compare.json").read_text())["pilots"][0]["label"] == "agent"
+
+
+def test_no_output_folder_is_left_when_compare_fails(
+    comparison: PilotComparison, agent_runs: Episode, tmp_path: Path, monkeypatch
+) -> None:
+    import mlid.compare
+
+    path = str(agent_runs.save(tmp_path / "a.npz"))
+    out = tmp_path / "new" / "out"
+
+    def bug(*args, **kwargs):
+        raise ValueError("boom")
+
+    monkeypatch.setattr(mlid.compare, "compare_pilots", bug)
+    with pytest.raises(ValueError, match="boom"):
+        run_compare(_args([path], out))
+    assert not (tmp_path / "new").exists()  # DIR is made only when there is something to write
+    # A write that fails half-way removes what this call wrote and the folders it made.
+    monkeypatch.setattr(PilotComparison, "to_markdown", bug)
+    with pytest.raises(ValueError, match="boom"):
+        comparison.save(out)
+    assert not (tmp_path / "new").exists()
+    # In a folder that exists, files that were there stay.
+    keep = tmp_path / "keep.txt"
+    keep.write_text("x")
+    with pytest.raises(ValueError, match="boom"):
+        comparison.save(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npz", "keep.txt"]
 
 
 def test_bad_input_is_refused(pilot_runs: Episode, tmp_path: Path) -> None:
     ep = pilot_runs
-    with pytest.raises(ValueError, match="at least 1 episode"):
+    with pytest.raises(CompareError, match="at least 1 episode"):
         compare_pilots([])
-    with pytest.raises(ValueError, match=r"2 label\(s\) for 1 pilot\(s\)"):
+    with pytest.raises(CompareError, match=r"2 label\(s\) for 1 pilot\(s\)"):
         compare_pilots([ep], ["a", "b"])
-    with pytest.raises(ValueError, match="labels must be unique"):
+    with pytest.raises(CompareError, match="labels must be unique"):
         compare_pilots([ep, ep], ["a", "a"])
+    with pytest.raises(CompareError, match="labels must be non-empty strings"):
+        compare_pilots([ep], [" "])
     with pytest.raises(FileNotFoundError, match=r"no episode file at .*missing\.npz"):
         compare_pilots([tmp_path / "missing.npz"])
     with pytest.raises(TypeError, match=r"episodes\[0\] must be an Episode or a path"):
         compare_pilots([42])  # type: ignore[list-item]
-    with pytest.raises(ValueError, match="arx_orders must be 5 integers"):
+    with pytest.raises(CompareError, match="arx_orders must be 5 integers"):
         compare_pilots([ep], arx_orders=(8, 8))
-    with pytest.raises(ValueError, match="arx_rate must be a positive sample rate"):
+    with pytest.raises(CompareError, match="arx_rate must be a positive sample rate"):
         compare_pilots([ep], arx_rate=-1.0)
-    path = str(ep.save(tmp_path / "a.npz"))
-    out = tmp_path / "out"
-    with pytest.raises(ValueError, match="at least 1 episode file"):
-        run_compare(argparse.Namespace(files=[], out=str(out)))
-    with pytest.raises(FileNotFoundError, match=r"no episode file at .*nope\.npz"):
-        run_compare(_args([path, str(tmp_path / "nope.npz")], out))
-    with pytest.raises(ValueError, match=r"--labels gives 2 label\(s\) for 1 file\(s\)"):
-        run_compare(_args([path], out, "a,b"))
-    with pytest.raises(ValueError, match="--arx-orders expects 5 integers"):
-        run_compare(argparse.Namespace(files=[path], out=str(out), arx_orders="8,8"))
-    blocker = tmp_path / "a_file"
-    blocker.write_text("")
-    with pytest.raises(ValueError, match="exists and is not a directory"):
-        run_compare(_args([path], blocker))
-    with pytest.raises(ValueError, match="cannot write there"):
-        run_compare(_args([path], blocker / "sub"))
-    assert not out.exists()  # nothing written before the inputs were checked
+    with pytest.raises(CompareError, match="Kc must be a positive number"):
+        compare_pilots([ep], Kc=float("nan"))
+    assert issubclass(ForcingMismatchError, CompareError) and issubclass(CompareError, MlidError)
+
+
+@pytest.mark.parametrize(
+    ("given", "match"),
+    [
+        ({"files": []}, "at least 1 episode file"),
+        ({"files": ["nope.npz"]}, r"no episode file at 'nope\.npz'"),
+        ({"labels": "a,b"}, r"--labels gives 2 label\(s\) for 1 file\(s\)"),
+        ({"files": ["a.npz", "a.npz"], "labels": "x,x"}, "--labels must be unique"),
+        ({"arx_orders": "8,8"}, "--arx-orders expects 5 integers"),
+        ({"arx_orders": "8,0,8,3,2"}, "NBE >= 1"),
+        ({"arx_rate": "fast"}, "--arx-rate expects a rate"),
+        ({"arx_rate": "-3"}, "--arx-rate must be a positive rate"),
+        ({"out": "a.npz"}, "exists and is not a directory"),
+        ({"out": "a.npz/sub"}, "'a.npz' is not a directory"),
+    ],
+)
+def test_mlid_compare_refuses_bad_arguments(
+    agent_runs: Episode, tmp_path: Path, monkeypatch, given: dict, match: str
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    agent_runs.save(tmp_path / "a.npz")
+    args = argparse.Namespace(**{"files": ["a.npz"], "out": "out", "quiet": True, **given})
+    with pytest.raises(CliError, match=match):
+        run_compare(args)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npz"]  # nothing written
+
+
+def test_mlid_compare_help_names_the_papers_recipe(capsys) -> None:
     parser = argparse.ArgumentParser()
     add_compare_arguments(parser)
     with pytest.raises(SystemExit):
-        parser.parse_args(["--out", str(out)])  # no files
+        parser.parse_args(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "8,8,8,3,2, the seed paper's recipe (Sec. V)" in text
+    assert "default 10, the seed paper's recipe (Sec. V)" in text
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--out", "x"])  # no files
