@@ -7,8 +7,14 @@
 * :mod:`~mlid.cli.train` -- ``mlid train`` (RL agents);
 * :mod:`~mlid.cli.compare` -- ``mlid compare`` (several pilots identified alike).
 
-Every user error (bad arguments, unreadable files) ends with a one-line message on stderr and
-exit status 2, never a traceback.
+Errors. A user error -- one of the project's own exception types
+(:class:`~identification.errors.MlidError`: a bad argument, a missing or unreadable file the
+user named, a recording that cannot be identified) -- ends with the one line
+``mlid: error: <message>`` on stderr and exit status 2. The paths a user names are checked by
+the sub-commands before any work (:func:`~mlid.cli.common.in_path`,
+:func:`~mlid.cli.common.out_path`), so a missing file is a :class:`CliError` there; any other
+exception, an ``OSError`` deep inside included, is a bug or an environment failure and shows
+its traceback (exit status 1).
 """
 
 from __future__ import annotations
@@ -16,23 +22,16 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
+from identification.errors import MlidError
 from mlid.cli import compare, fit, identify, reproduce, simulate, train
-from mlid.cli.common import CliError, finite_float, positive_int
+from mlid.cli.common import finite_float, positive_int
 
 __all__ = ["build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from mlid.cli.compare import add_compare_arguments
-    from mlid.cli.train import add_agent_arguments, add_train_arguments
+def _add_simulate_arguments(p: argparse.ArgumentParser) -> None:
+    from mlid.cli.train import add_agent_arguments
 
-    parser = argparse.ArgumentParser(
-        prog="mlid",
-        description="Multiloop identification of human (and not so human) pilots.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("simulate", help="fly the pilot model through the roll-tracking env")
     p.add_argument("--runs", type=positive_int, default=1, help="number of runs (default 1)")
     p.add_argument("--seed", type=int, default=0, help="remnant seed (default 0)")
     p.add_argument(
@@ -56,37 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output file: .npz, .csv (one run) or .mat")
     p.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     add_agent_arguments(p)
-    p.set_defaults(func=simulate.run_simulate)
 
-    p = sub.add_parser("train", help="train an RL agent (stable-baselines3) on the task")
-    add_train_arguments(p)
-    p.set_defaults(func=train.run_train)
 
-    p = sub.add_parser("identify", help="identify Hpe and Hpx from recorded episodes")
-    p.add_argument("file", help="episodes: .npz, .csv or .mat (as mlid simulate writes them)")
-    p.add_argument("--method", choices=("fc", "arx"), required=True)
-    p.add_argument("--average", action="store_true", help="average the runs first (Sec. III.D)")
-    p.add_argument("--out", required=True, help="RESULT.json")
-    p.add_argument("--plot", help="Bode plot PNG (first run, or the average)")
-    p.add_argument("--arx-orders", help="fix the ARX structure: NA,NBE,NBX,NKE,NKX")
-    p.add_argument("--omega", help="ARX frequency grid LOW,HIGH,N [rad/s] instead of the inputs")
-    p.add_argument("--resample-to", type=finite_float, help="ARX: resample to this rate [Hz] first")
-    p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=identify.run_identify)
-
-    p = sub.add_parser("fit", help="fit the pilot model to an identification result")
-    p.add_argument("result", help="RESULT.json from mlid identify")
-    p.add_argument("--out", required=True, help="FIT.json")
-    p.add_argument("--run", type=int, help="run index when RESULT.json holds several runs")
-    p.add_argument("--plot", nargs="?", const=True, help="Bode plot PNG (default FIT.png)")
-    p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=fit.run_fit)
-
-    p = sub.add_parser("compare", help="identify several pilots alike and compare them")
-    add_compare_arguments(p)
-    p.set_defaults(func=compare.run_compare)
-
-    p = sub.add_parser("reproduce", help="the Monte Carlo study of the seed paper, Sec. V")
+def _add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")
     p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
     p.add_argument(
@@ -103,21 +74,89 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sweep-runs", type=positive_int, default=500, help="runs per sweep point")
     p.add_argument("--quiet", action="store_true", help="no progress bars, no summary")
-    p.set_defaults(func=reproduce.run_reproduce)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``mlid`` argument parser: one sub-parser per sub-command, each with its ``func``."""
+    from mlid.cli.train import add_train_arguments
+
+    parser = argparse.ArgumentParser(
+        prog="mlid",
+        description="Multiloop identification of human (and not so human) pilots.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    commands = [
+        (
+            "simulate",
+            "fly the pilot model through the roll-tracking env",
+            _add_simulate_arguments,
+            simulate.run_simulate,
+        ),
+        (
+            "train",
+            "train an RL agent (stable-baselines3) on the task",
+            add_train_arguments,
+            train.run_train,
+        ),
+        (
+            "identify",
+            "identify Hpe and Hpx from recorded episodes",
+            identify.add_identify_arguments,
+            identify.run_identify,
+        ),
+        (
+            "fit",
+            "fit the pilot model to an identification result",
+            fit.add_fit_arguments,
+            fit.run_fit,
+        ),
+        (
+            "compare",
+            "identify several pilots alike and compare them",
+            compare.add_compare_arguments,
+            compare.run_compare,
+        ),
+        (
+            "reproduce",
+            "the Monte Carlo study of the seed paper, Sec. V",
+            _add_reproduce_arguments,
+            reproduce.run_reproduce,
+        ),
+    ]
+    for name, help_text, add_arguments, run in commands:
+        p = sub.add_parser(name, help=help_text)
+        add_arguments(p)
+        p.set_defaults(func=run)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mlid`` console script."""
+    """Entry point of the ``mlid`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after ``mlid``; ``sys.argv[1:]`` by default.
+
+    Returns
+    -------
+    int
+        The sub-command's exit status (0).
+
+    Raises
+    ------
+    SystemExit
+        With status 2 and the one line ``mlid: error: <message>`` on stderr for a bad
+        command line (``argparse``) or a project error (:class:`MlidError`). Any other
+        exception propagates with its traceback.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except CliError as exc:
-        parser.exit(2, f"mlid: error: {exc}\n")
-    except (ValueError, TypeError, IndexError, FileNotFoundError, OSError) as exc:
-        parser.exit(2, f"mlid: error: {exc}\n")
-    return 2  # pragma: no cover
+    except MlidError as exc:
+        message = " ".join(str(exc).split())  # one line, whatever the message holds
+        parser.exit(2, f"mlid: error: {message}\n")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,25 +3,70 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from identification.atomic import atomic_write_text
-from mlid.cli.common import CliError, out_path
+from identification.jsonio import dumps
+from mlid.cli.common import CliError, in_path, out_path
 
-__all__ = ["run_fit"]
+__all__ = ["add_fit_arguments", "run_fit"]
+
+
+def add_fit_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``mlid fit`` (see :func:`run_fit`).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``fit`` sub-parser; gets RESULT, ``--out``, ``--run``, ``--plot``, ``--quiet``.
+    """
+    p.add_argument("result", help="RESULT.json from mlid identify")
+    p.add_argument("--out", required=True, help="FIT.json")
+    p.add_argument("--run", type=int, help="run index when RESULT.json holds several runs")
+    p.add_argument("--plot", nargs="?", const=True, help="Bode plot PNG (default FIT.png)")
+    p.add_argument("--quiet", action="store_true")
+
+
+def _plot_path(plot: str | bool | None, out: Path) -> Path | None:
+    """``--plot`` without a value: FIT.png beside FIT.json; with one: that PNG (checked)."""
+    if not plot:
+        return None
+    if plot is True:
+        return out.with_suffix(".png")
+    return out_path(plot, (".png",), "--plot")
 
 
 def run_fit(args: argparse.Namespace) -> int:
+    """``mlid fit RESULT.json --out FIT.json``: fit the pilot model (Fig. 5); returns 0.
+
+    Writes the fitted parameters with their CRLB (Eq. (A4)) and the crossover frequency
+    [rad/s] and phase margin [deg] of ``Hpe Hc`` and ``Hpx Hc`` of the fitted model and of
+    the estimate, as strict JSON (``null`` where there is no crossover).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``result`` (RESULT.json of ``mlid identify``), ``out``, ``run`` (run index or
+        ``None``), ``plot`` (``None``, ``True`` or a PNG path) and ``quiet``, as parsed by
+        :func:`mlid.cli.build_parser`.
+
+    Raises
+    ------
+    CliError
+        For a missing or unreadable RESULT.json, a bad output path, or a missing or
+        out-of-range ``--run`` for a result that holds several runs.
+    """
     from identification.fit import fit_pilot_model
     from identification.frf import FrequencyResponseEstimate
-    from identification.metrics import crossover, crossover_of
+    from identification.metrics import crossover
     from identification.pilot_model import hc_frf
 
-    est = FrequencyResponseEstimate.load_json(args.result)
+    result = in_path(args.result, "identification result")
     out = out_path(args.out, (".json",))
+    plot_path = _plot_path(args.plot, out)
+    est = FrequencyResponseEstimate.load_json(result)
     if est.Hpe.ndim != 1:
         if args.run is None:
             raise CliError(
@@ -34,36 +79,26 @@ def run_fit(args: argparse.Namespace) -> int:
     fit = fit_pilot_model(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
     p = fit.parameters
     d = fit.to_json_dict()
-    model = {
-        "Hpe": crossover_of(lambda w: p.Hpe(w) * hc_frf(w)),
-        "Hpx": crossover_of(lambda w: p.Hpx(w) * hc_frf(w)),
-    }
+    model = fit.crossovers()
     hc = hc_frf(est.omega)
     data = {"Hpe": crossover(est.omega, est.Hpe * hc), "Hpx": crossover(est.omega, est.Hpx * hc)}
-
-    def num(v: object) -> float | None:
-        f = float(np.asarray(v))
-        return None if not np.isfinite(f) else f
-
-    d["crossover_rad_s"] = {k: num(c.omega_c) for k, c in model.items()}
-    d["phase_margin_deg"] = {k: num(c.phase_margin_deg) for k, c in model.items()}
-    d["estimate_crossover_rad_s"] = {k: num(c.omega_c) for k, c in data.items()}
-    d["estimate_phase_margin_deg"] = {k: num(c.phase_margin_deg) for k, c in data.items()}
+    d["crossover_rad_s"] = {k: c.omega_c for k, c in model.items()}
+    d["phase_margin_deg"] = {k: c.phase_margin_deg for k, c in model.items()}
+    d["estimate_crossover_rad_s"] = {k: c.omega_c for k, c in data.items()}
+    d["estimate_phase_margin_deg"] = {k: c.phase_margin_deg for k, c in data.items()}
     d["source"] = {"result": str(args.result), "method": est.method}
-    atomic_write_text(out, json.dumps(d, indent=1))
-    if args.plot:
-        from identification.frf import FrequencyResponseEstimate as FRE
+    atomic_write_text(out, dumps(d))
+    if plot_path is not None:
         from identification.plotting import bode_plot
 
         wd = np.logspace(np.log10(est.omega.min() * 0.8), np.log10(est.omega.max() * 1.25), 300)
-        fitted = FRE(omega=wd, Hpe=p.Hpe(wd), Hpx=p.Hpx(wd), method="fit")
-        plot_path = Path(args.plot) if isinstance(args.plot, str) else out.with_suffix(".png")
+        fitted = FrequencyResponseEstimate(omega=wd, Hpe=p.Hpe(wd), Hpx=p.Hpx(wd), method="fit")
         bode_plot([est, fitted], labels=[est.method.upper(), "fitted model"], path=plot_path)
     if not args.quiet:
         print("mlid fit: " + ", ".join(f"{k}={v:.4g}" for k, v in d["parameters"].items()))
         print(
-            f"  Hpe Hc crossover {d['crossover_rad_s']['Hpe']} rad/s, "
-            f"phase margin {d['phase_margin_deg']['Hpe']} deg"
+            f"  Hpe Hc crossover {model['Hpe'].omega_c:.4g} rad/s, "
+            f"phase margin {model['Hpe'].phase_margin_deg:.4g} deg"
         )
         print(f"  wrote {out}")
     return 0
