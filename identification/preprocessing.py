@@ -27,6 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from identification.checks import SignalError
 from identification.episode import Episode
 from identification.errors import InputError
+from identification.fourier_errors import FourierIdentificationError
+from identification.input_lines import input_frequencies
 
 __all__ = [
     "PreparedEpisode",
@@ -76,13 +78,19 @@ def _input_band(episode: Episode, max_input_omega: float | None) -> float:
             )
         return w
     w_in = input_omega(episode)
-    if w_in is None:
+    if w_in is not None:
+        return float(w_in.max())
+    # No definitions (a CSV, a lab's file): the band from the lines recorded in ft and fd,
+    # detected as the FC method detects them.
+    try:
+        lines = input_frequencies(episode.ft, episode.fd, episode.dt)
+    except FourierIdentificationError as exc:
         raise InputError(
-            "the episode carries no forcing-function definitions (target, disturbance), so "
-            "its input band is unknown; give max_input_omega, the highest frequency of its "
-            "forcing functions [rad/s]"
-        )
-    return float(w_in.max())
+            "the episode carries no forcing-function definitions (target, disturbance) and "
+            f"its recorded ft, fd give no input band ({exc}); give max_input_omega, the "
+            "highest frequency of its forcing functions [rad/s]"
+        ) from None
+    return float(max(lines.omega_target.max(), lines.omega_disturbance.max()))
 
 
 def resample_episode(
@@ -110,9 +118,11 @@ def resample_episode(
         New sample rate [Hz]; ``dt_new = 1 / rate``.
     max_input_omega : float, optional
         Highest frequency that must stay below the new Nyquist frequency [rad/s]. By default
-        the highest frequency of the episode's forcing functions; an episode without
-        forcing-function definitions needs it given (16.3 rad/s,
-        :data:`identification.paper.PAPER_MAX_INPUT_OMEGA`, for the paper's Table 2).
+        the highest frequency of the episode's forcing functions: from their definitions
+        where the episode carries them, else from the spectral lines of the recorded ``ft``
+        and ``fd`` (detected as the FC method does,
+        :func:`identification.input_lines.input_frequencies`); where neither works it must
+        be given.
     trim : bool
         Drop the samples at both ends within the filter's half length (``10 * max(up, down)``
         input samples), where the filter's zero padding distorts the signals.

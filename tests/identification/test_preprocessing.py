@@ -54,23 +54,34 @@ def test_resampling_below_the_input_bandwidth_is_refused(noise_free_episode) -> 
         resample_episode(noise_free_episode, "10")
 
 
-def test_an_episode_without_forcing_functions_needs_its_input_band(noise_free_episode) -> None:
+def test_an_episode_without_forcing_functions_reads_its_band_from_the_recording(
+    noise_free_episode,
+) -> None:
     bare = dataclasses.replace(noise_free_episode, target=None, disturbance=None)
     assert input_omega(bare) is None
-    # No silent fallback to the paper's 16.3 rad/s: the caller says what the band is.
+    # No fallback to the paper's 16.3 rad/s: the band comes from the lines recorded in ft and
+    # fd (a CSV carries no definitions). Same band, so the same filter on the same samples.
+    ref = resample_episode(noise_free_episode, 10.0)
+    assert_allclose(resample_episode(bare, 10.0).u, ref.u, rtol=0, atol=0)
+    with pytest.raises(InputError, match=r"below the highest input frequency 16\.34 rad/s"):
+        resample_episode(bare, 5.0)
+    # Recorded forcing functions without lines (noise): the caller must say what the band is.
+    rng = np.random.default_rng(0)
+    noisy = dataclasses.replace(
+        bare, ft=rng.standard_normal(bare.ft.shape), fd=rng.standard_normal(bare.fd.shape)
+    )
     with pytest.raises(InputError, match=r"no forcing-function definitions.*give max_input_omega"):
-        resample_episode(bare, 10.0)
+        resample_episode(noisy, 10.0)
     with pytest.raises(InputError, match="give max_input_omega"):
-        arx_identify(bare, orders=RECOMMENDED_ORDERS, resample_to=10.0)
+        arx_identify(noisy, orders=RECOMMENDED_ORDERS, resample_to=10.0)
     # Given, it is checked like the definitions' band, and the signals are those resampled
-    # with the definitions (the same filter on the same samples).
+    # with the definitions.
     w_max = float(input_omega(noise_free_episode).max())
     with pytest.raises(InputError, match=r"below the highest input frequency 40\.00 rad/s"):
         resample_episode(bare, 10.0, max_input_omega=40.0)
     with pytest.raises(InputError, match="max_input_omega must be a positive frequency"):
         resample_episode(bare, 10.0, max_input_omega=-1.0)
     ep = resample_episode(bare, 10.0, max_input_omega=w_max)
-    ref = resample_episode(noise_free_episode, 10.0)
     assert_allclose(ep.u, ref.u, rtol=0, atol=0)
     fre = arx_identify(
         bare, orders=RECOMMENDED_ORDERS, resample_to=10.0, max_input_omega=w_max, omega=[1.0]
