@@ -280,7 +280,7 @@ class PilotModelPilot:
         Parameters
         ----------
         omega : array_like
-            Frequencies [rad/s].
+            Frequencies at which the recursions are evaluated [rad/s].
 
         Returns
         -------

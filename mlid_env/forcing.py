@@ -30,25 +30,14 @@ __all__ = [
 #: Measurement time of the paper [s]; base frequency 2 pi / 81.92 = 0.0767 rad/s.
 TM_PAPER = 81.92
 
-# Table 2 of the seed paper, one row per sinusoid: the disturbance's k1 and A1 [control unit],
+# Table 2 of the seed paper, column by column: the disturbance's k1 and A1 [control unit],
 # the target's k2 and A2 [rad].
-# fmt: off
-_TABLE_2 = (
-    (5,   0.0020,   6, 0.0568),
-    (8,   0.0046,   9, 0.0495),
-    (11,  0.0074,  13, 0.0397),
-    (17,  0.0125,  19, 0.0278),
-    (28,  0.0184,  29, 0.0162),
-    (46,  0.0235,  47, 0.0078),
-    (59,  0.0264,  61, 0.0052),
-    (82,  0.0316,  83, 0.0034),
-    (106, 0.0382, 107, 0.0024),
-    (137, 0.0489, 139, 0.0019),
-    (178, 0.0669, 179, 0.0015),
-    (211, 0.0848, 213, 0.0014),
-)
-# fmt: on
-_K1, _A1, _K2, _A2 = (list(column) for column in zip(*_TABLE_2, strict=True))
+_K1 = [5, 8, 11, 17, 28, 46, 59, 82, 106, 137, 178, 211]
+_A1 = [0.0020, 0.0046, 0.0074, 0.0125, 0.0184, 0.0235,
+       0.0264, 0.0316, 0.0382, 0.0489, 0.0669, 0.0848]  # fmt: skip
+_K2 = [6, 9, 13, 19, 29, 47, 61, 83, 107, 139, 179, 213]
+_A2 = [0.0568, 0.0495, 0.0397, 0.0278, 0.0162, 0.0078,
+       0.0052, 0.0034, 0.0024, 0.0019, 0.0015, 0.0014]  # fmt: skip
 
 #: Disturbance forcing function ``fd`` of Table 2 (k1, A1 [control unit]), zero phases.
 PAPER_DISTURBANCE = Multisine(k=_K1, amplitude=_A1, period=TM_PAPER)
@@ -63,7 +52,7 @@ def shaping_filter_gain(omega: ArrayLike) -> NDArray[np.float64]:
     Parameters
     ----------
     omega : array_like
-        Frequencies [rad/s].
+        Angular frequencies [rad/s].
 
     Returns
     -------

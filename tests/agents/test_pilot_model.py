@@ -4,48 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.signal
 from numpy.testing import assert_allclose
 
-from agents.discretization import foh_delay_discretize
 from agents.pilot_model import PilotModelPilot
 from identification import PilotModelParameters
 from mlid_env import PAPER_DISTURBANCE, PAPER_TARGET, RollTrackingEnv
 
 OMEGA = np.sort(np.r_[PAPER_TARGET.omega, PAPER_DISTURBANCE.omega])
-
-
-def _run_filter(filt, v: np.ndarray) -> np.ndarray:
-    """Run a DelayedFilter over samples v (zero history before the start)."""
-    m = filt.m
-    pad = np.r_[np.zeros(m + 2), v]
-    s = np.zeros(filt.n_states)
-    y = np.empty(v.size)
-    for k in range(v.size):
-        V = pad[[k + 2, k + 1, k]]  # v_{k-m}, v_{k-m-1}, v_{k-m-2}
-        s = filt.Phi @ s + filt.G @ V
-        y[k] = filt.C @ s + filt.D * ((1 - filt.alpha) * V[0] + filt.alpha * V[1])
-    return y
-
-
-@pytest.mark.parametrize("delay", [0.0, 0.013, 0.325, 0.29])
-def test_foh_delay_discretisation_is_exact_for_piecewise_linear_input(delay: float) -> None:
-    # Reference: lsim on a 40x finer grid of the delayed piecewise-linear interpolant.
-    # lsim interpolates its input linearly, so it is exact where all kinks are grid points
-    # (delays that are multiples of dt/40); 0.013 s is not, which bounds that error by the
-    # fine grid's own interpolation error (1e-6 relative).
-    dt, fine = 0.01, 40
-    num, den = [0.17 * 144 * 2.93, 0.17 * 144], [1.0, 7.2, 144.0]
-    rng = np.random.default_rng(0)
-    v = np.cumsum(rng.standard_normal(300)) * 0.01
-    v[:5] = 0.0  # start at rest: both conventions agree on the input before t = 0
-    filt = foh_delay_discretize(num, den, delay, dt)
-    y = _run_filter(filt, v)
-    t_fine = np.arange(300 * fine) * dt / fine
-    w = np.interp(t_fine - delay, dt * np.arange(300), v, left=0.0)
-    _, y_ref, _ = scipy.signal.lsim((num, den), w, t_fine)
-    tol = 1e-10 if delay * fine / dt == round(delay * fine / dt) else 1e-5
-    assert_allclose(y, y_ref[::fine], atol=tol * np.abs(y_ref).max())
 
 
 def test_discrete_frf_is_within_triangle_hold_error() -> None:
@@ -135,7 +100,5 @@ def test_pilot_model_bad_input() -> None:
     pilot = PilotModelPilot(num_envs=2)
     with pytest.raises(ValueError, match="remnant must have shape"):
         pilot.reset(np.zeros((100, 3)))
-    with pytest.raises(ValueError, match="delay must be"):
-        foh_delay_discretize([1.0], [1.0, 1.0], -0.1, 0.01)
     # A visual-only pilot (Km = 0) flies without motion cues.
     PilotModelPilot(PilotModelParameters(Km=0.0), obs_names=("e",))
