@@ -4,7 +4,7 @@ Three PPO set-ups train for the same number of steps with the same hyperparamete
 same samples per update (8192):
 
 * ``vector x16``: the native ``RollTrackingVectorEnv`` with 16 runs, through the package's
-  SB3 adapter (:class:`agents.rl.agent.RollTrackingVecEnv`), as :func:`train_agent` does;
+  SB3 adapter (:class:`agents.rl.vec_env.RollTrackingVecEnv`), as :func:`train_agent` does;
 * ``vector x1``: the same adapter with one run (``n_steps`` 8192);
 * ``DummyVecEnv x1``: SB3's usual route, ``gymnasium.make("mlid/RollTracking-v0")`` with the
   same observation scaling and reward shaping as ``gymnasium`` wrappers, in a ``DummyVecEnv``.
@@ -28,14 +28,11 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 import mlid_env  # noqa: F401  (registers mlid/RollTracking-v0)
-from agents.rl.agent import (
-    AgentSettings,
-    RollTrackingVecEnv,
-    default_hyperparameters,
-    load_agent,
-    sb3_kwargs,
-    simulate_agent,
-)
+from agents.rl.agent import load_agent
+from agents.rl.pilot import simulate_agent
+from agents.rl.settings import AgentSettings
+from agents.rl.training import default_hyperparameters, sb3_kwargs
+from agents.rl.vec_env import RollTrackingVecEnv
 
 
 class TimedVecEnv(VecEnvWrapper):

@@ -10,7 +10,8 @@ Three figures, printed side by side:
 3. *baseline*: the same loop flown run by run (one ``RollTrackingEnv`` and one
    single-env ``PilotModelPilot`` per run) on ``--baseline-runs`` runs, extrapolated.
 
-The issue's target: 10,000 runs flown in at most 10 s on the 2-core machine.
+Target: 10,000 runs flown in at most 10 s on a 2-core machine (the study's 10,000 runs of
+Sec. V.A in seconds, not minutes).
 Run: ``python benchmarks/bench_simulation.py [--runs 10000] [--chunk 2500]``
 """
 

@@ -1,9 +1,15 @@
 """RL pilots: agents trained with stable-baselines3 on the native vector env, and human-like
 limitations (observation delay, neuromuscular lag, motor noise).
 
-* :mod:`~agents.rl.agent` -- agent settings, the SB3 ``VecEnv`` adapter, training, the agent
-  file format, flying an agent;
-* :mod:`~agents.rl.limitations` -- the human-like limitations as wrappers.
+* :mod:`~agents.rl.settings` -- the settings around an agent's network (observation layout,
+  normalisation, reward shaping);
+* :mod:`~agents.rl.limitations` -- the human-like limitations and their batched blocks;
+* :mod:`~agents.rl.interface` -- those blocks chained for ``num_envs`` runs (flying, training);
+* :mod:`~agents.rl.wrappers` -- the same limitations as Gymnasium wrappers;
+* :mod:`~agents.rl.vec_env` -- the SB3 ``VecEnv`` adapter over the native vector env;
+* :mod:`~agents.rl.agent` -- the agent (model and settings), its file, the shipped agents;
+* :mod:`~agents.rl.training` -- training an agent;
+* :mod:`~agents.rl.pilot` -- flying an agent and recording episodes.
 
 Importing this package does not import torch; its modules do.
 """

@@ -13,6 +13,24 @@ __all__ = ["run_simulate"]
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    """``mlid simulate``: fly the pilot model (or, with ``--agent``, an RL agent).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``mlid simulate`` (``runs``, ``seed``, ``out``,
+        ``remnant_ratio``, ``run_in`` [s], ``from_rest``, ``agent``, ``quiet``).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    CliError
+        For arguments that do not go together or are out of range.
+    """
     if args.agent is not None:
         from mlid.cli.train import run_simulate_agent
 

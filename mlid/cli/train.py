@@ -1,7 +1,7 @@
 """``mlid train`` and ``mlid simulate --agent``: RL agents from the command line.
 
 Building the parser imports neither torch nor stable-baselines3; the commands import
-:mod:`agents.rl.agent` when they run.
+:mod:`agents.rl.training` and :mod:`agents.rl.pilot` when they run.
 """
 
 from __future__ import annotations
@@ -17,9 +17,24 @@ from mlid.cli.common import nonneg_float, positive_int
 
 __all__ = ["add_agent_arguments", "add_train_arguments", "run_simulate_agent", "run_train"]
 
+#: The human-like limitations of ``mlid train`` (``agents.rl.limitations.Limitations``):
+#: flag, default, help.
+_LIMITATION_OPTIONS = (
+    ("--delay", 0.0, "observation delay [s] (default 0)"),
+    ("--omega-nm", None, "neuromuscular low pass on the action [rad/s] (default off; Table 1: 12)"),
+    ("--zeta-nm", 0.3, "its damping ratio (default 0.3)"),
+    ("--motor-noise", 0.0, "remnant standard deviation [control unit] (default 0)"),
+)
+
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``mlid train`` (see :func:`run_train`)."""
+    """Add the arguments of ``mlid train`` (see :func:`run_train`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     parser.add_argument("--algo", choices=ALGORITHMS, default="ppo", help="algorithm (ppo)")
     parser.add_argument(
         "--timesteps", type=positive_int, default=200_000, help="env steps (default 200000)"
@@ -41,24 +56,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="spacing of the past errors [samples] (default 1)",
     )
-    parser.add_argument(
-        "--delay", type=nonneg_float, default=0.0, help="observation delay [s] (default 0)"
-    )
-    parser.add_argument(
-        "--omega-nm",
-        type=nonneg_float,
-        default=None,
-        help="neuromuscular low pass on the action [rad/s] (default off; Table 1: 12)",
-    )
-    parser.add_argument(
-        "--zeta-nm", type=nonneg_float, default=0.3, help="its damping ratio (default 0.3)"
-    )
-    parser.add_argument(
-        "--motor-noise",
-        type=nonneg_float,
-        default=0.0,
-        help="remnant standard deviation [control unit] (default 0)",
-    )
+    for flag, default, text in _LIMITATION_OPTIONS:
+        parser.add_argument(flag, type=nonneg_float, default=default, help=text)
     parser.add_argument(
         "--motor-noise-kind",
         choices=("remnant", "white"),
@@ -77,7 +76,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``--agent`` argument of ``mlid simulate`` (see :func:`run_simulate_agent`)."""
+    """Add the ``--agent`` argument of ``mlid simulate`` (see :func:`run_simulate_agent`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    """
     parser.add_argument(
         "--agent",
         default=None,
@@ -88,9 +93,21 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    """``mlid train``: train, save, fly the result once on the paper's forcing, print a summary."""
-    from agents.rl.agent import rms_error, train_agent
+    """``mlid train``: train, save, fly the result once on the paper's forcing, print a summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_train_arguments`.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from agents.rl.limitations import Limitations
+    from agents.rl.pilot import rms_error
+    from agents.rl.training import train_agent
 
     limitations = Limitations(
         observation_delay=args.delay,
@@ -116,7 +133,7 @@ def run_train(args: argparse.Namespace) -> int:
         torch_threads=1,
     )
     if not args.quiet:
-        from agents.rl.agent import simulate_agent
+        from agents.rl.pilot import simulate_agent
 
         ep = simulate_agent(result.agent, 1, seed=args.seed)
         s = result.agent.settings
@@ -130,12 +147,22 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_simulate_agent(args: argparse.Namespace) -> int:
-    """``mlid simulate --agent A``: uses ``args.agent``, ``runs``, ``seed``, ``out``, and
-    ``run_in`` [s] and ``quiet`` where present (the agent flies the run-in from rest).
+    """``mlid simulate --agent A``: fly an agent and write the same Episode files as the
+    pilot model's ``mlid simulate``.
 
-    Writes the same Episode files as the pilot model's ``mlid simulate``.
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``agent`` (a path or a shipped agent's name), ``runs``, ``seed``, ``out`` (``.npz``,
+        ``.mat``, or ``.csv`` for one run), and ``run_in`` [s] and ``quiet`` where present
+        (the agent flies the run-in from rest).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
     """
-    from agents.rl.agent import rms_error, simulate_agent
+    from agents.rl.pilot import rms_error, simulate_agent
 
     out = Path(args.out)
     if out.suffix.lower() == ".csv" and args.runs != 1:

@@ -38,17 +38,19 @@ from typing import Any
 
 import numpy as np
 
-from agents.rl.agent import Agent, rms_error, simulate_agent, train_agent
+from agents.rl.agent import SHIPPED_AGENTS, Agent
 from agents.rl.limitations import Limitations
+from agents.rl.pilot import rms_error, simulate_agent
+from agents.rl.training import train_agent
 from agents.simulation import record, simulate_pilot_model
 from mlid.compare import compare_pilots
 
 #: Where the human-like agent is saved.
-HUMANLIKE_PATH = Path(__file__).resolve().parent / "data" / "humanlike_ppo.zip"
+HUMANLIKE_PATH = SHIPPED_AGENTS["humanlike"]
 #: Default limitations (Table 1's neuromuscular system, a visual delay, Eq. 21 remnant).
 DELAY = 0.15
 MOTOR_NOISE = 0.05
-#: Default recipe (arguments of :func:`agents.rl.agent.train_agent`, limitations aside).
+#: Default recipe (arguments of :func:`agents.rl.training.train_agent`, limitations aside).
 RECIPE: dict[str, Any] = {
     "algo": "ppo",
     "motion_cues": True,
@@ -65,7 +67,19 @@ SEED = 2
 
 
 def evaluate(agent: Agent, runs: int = 20, seed: int = 0, pilot_runs: int = 20) -> dict:
-    """RMS error and the :func:`compare_pilots` figures of ``agent`` and the pilot model."""
+    """RMS error and the :func:`compare_pilots` figures of ``agent`` and the pilot model.
+
+    Parameters
+    ----------
+    agent : Agent
+        The agent to fly.
+    runs : int
+        Runs of the agent (its motor noise differs between them).
+    seed : int
+        Seed of the agent's noise and of the pilot model's remnant.
+    pilot_runs : int
+        Runs of the pilot model (remnant ratio 0.1).
+    """
     ep = simulate_agent(agent, runs, seed=seed)
     pm = simulate_pilot_model(pilot_runs, remnant_ratio=0.1, seed=seed)
     zero = record(agent.settings.task(), lambda obs: np.zeros((obs.shape[0], 1)), 1)
@@ -87,6 +101,13 @@ def evaluate(agent: Agent, runs: int = 20, seed: int = 0, pilot_runs: int = 20) 
 
 
 def print_evaluation(ev: dict) -> None:
+    """Print what :func:`evaluate` returned.
+
+    Parameters
+    ----------
+    ev : dict
+        The result of :func:`evaluate`.
+    """
     ratio = ev["rms_e_agent"] / ev["rms_e_pilot"]
     print(f"RMS e agent {ev['rms_e_agent']:.4f} rad, pilot model {ev['rms_e_pilot']:.4f} rad ")
     print(f"  (ratio {ratio:.3f}), u = 0 {ev['rms_e_zero']:.3f} rad; RMS u {ev['rms_u_agent']:.3f}")

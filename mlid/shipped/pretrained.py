@@ -2,7 +2,7 @@
 
 PPO, seed 0, 1,000,000 steps on 16 runs of the native vector env with random phases, motion
 cues and error rate observed, no error history, no limitations, ``max_control = 1.0``, the
-default hyperparameters of :func:`agents.rl.agent.default_hyperparameters`, and one torch
+default hyperparameters of :func:`agents.rl.training.default_hyperparameters`, and one torch
 thread (bit-reproducible on one machine; about 1.5-3 min on two busy cores). After training the
 agent is flown on the paper's forcing functions and its RMS error is stored in the zip's
 settings beside two references: the pilot model with remnant ratio 0.1 (200 runs) and u = 0.
@@ -18,10 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.rl.agent import PRETRAINED_PATH, rms_error, simulate_agent, train_agent
+from agents.rl.agent import PRETRAINED_PATH
+from agents.rl.pilot import rms_error, simulate_agent
+from agents.rl.training import train_agent
 from agents.simulation import record, simulate_pilot_model
 
-#: The recipe of the shipped agent (arguments of :func:`agents.rl.agent.train_agent`).
+#: The recipe of the shipped agent (arguments of :func:`agents.rl.training.train_agent`).
 RECIPE = {
     "algo": "ppo",
     "seed": 0,
