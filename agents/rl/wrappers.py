@@ -26,17 +26,9 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv, VectorWrapper
 from numpy.typing import NDArray
 
+from agents.rl import limitations as blocks
 from agents.rl.interface import PilotInterface
-from agents.rl.limitations import (
-    DelayLine,
-    HistoryLine,
-    Limitations,
-    NoiseSource,
-    SecondOrderLag,
-    check_count,
-    check_number,
-    noise_rng,
-)
+from agents.rl.limitations import Limitations, check_count, check_number, noise_rng
 
 __all__ = [
     "ErrorHistory",
@@ -127,7 +119,9 @@ class ObservationDelay(LimitationWrapper):
         self.delay = check_number("delay", delay, low=0)
         task = _task_of(env)
         self.delay_steps = round(self.delay / task.dt)
-        self._line = DelayLine(self.delay_steps, 1, int(np.prod(env.observation_space.shape)))
+        self._line = blocks.DelayLine(
+            self.delay_steps, 1, int(np.prod(env.observation_space.shape))
+        )
 
     def _first(self, obs: Any) -> Any:
         return self._line.reset(np.asarray(obs, dtype=float)[None])[0]
@@ -161,7 +155,7 @@ class ErrorHistory(LimitationWrapper):
                 f"the error history needs 'e' in the observation; got {task.obs_names}"
             )
         self._i_e = task.obs_names.index("e")
-        self._line = HistoryLine(check_count("length", length, 1), stride, 1)
+        self._line = blocks.HistoryLine(check_count("length", length, 1), stride, 1)
         n = int(np.prod(env.observation_space.shape)) + self._line.length
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
 
@@ -189,7 +183,7 @@ class NeuromuscularLag(LimitationWrapper):
 
     def __init__(self, env: gym.Env, omega_nm: float = 12.0, zeta_nm: float = 0.3) -> None:
         super().__init__(env)
-        self._lag = SecondOrderLag(omega_nm, zeta_nm, _task_of(env).dt, 1)
+        self._lag = blocks.SecondOrderLag(omega_nm, zeta_nm, _task_of(env).dt, 1)
 
     def _start(self, seed: int | None) -> None:
         self._lag.reset()
@@ -222,7 +216,7 @@ class MotorNoise(LimitationWrapper):
         super().__init__(env)
         task = _task_of(env)
         self._max_control = task.max_control
-        self._source = NoiseSource(level, kind, task.dt, 1, noise_rng(seed))
+        self._source = blocks.NoiseSource(level, kind, task.dt, 1, noise_rng(seed))
         self._n = np.zeros(1)
 
     def _start(self, seed: int | None) -> None:
