@@ -10,11 +10,15 @@ histories are discarded chunk by chunk, so memory stays at a few chunks whatever
 
 Modules: :mod:`~mlid.study.settings` (what defines a study), :mod:`~mlid.study.orders` (the
 ARX structure held for it), :mod:`~mlid.study.chunk` (one chunk's computation),
-:mod:`~mlid.study.results` (the typed per-run results and their chunk-file layout),
-:mod:`~mlid.study.runner` (executor, chunk files, resume).
+:mod:`~mlid.study.results` (the typed per-run results and their flat array layout),
+:mod:`~mlid.study.chunk_file` (a chunk's file: settings key, row count, sha256, checks),
+:mod:`~mlid.study.workers` (the process pool whose workers die with their parent),
+:mod:`~mlid.study.leftovers` (temporary files of killed writers),
+:mod:`~mlid.study.runner` (executor, resume and what it refuses or repairs).
 """
 
 from mlid.study.chunk import ChunkResult, process_chunk
+from mlid.study.chunk_file import UnreadableChunkError
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import (
     CHUNK_FORMAT,
@@ -29,7 +33,15 @@ from mlid.study.results import (
     StudyRuns,
 )
 from mlid.study.runner import run_study
-from mlid.study.settings import DENSE_OMEGA, STUDY_TASK, TRUE_THETA, StudyError, StudySettings
+from mlid.study.settings import (
+    DENSE_OMEGA,
+    STUDY_TASK,
+    TRUE_THETA,
+    StudyError,
+    StudySettings,
+    StudyWarning,
+)
+from mlid.study.workers import process_pool
 
 __all__ = [
     "CHUNK_FORMAT",
@@ -48,7 +60,10 @@ __all__ = [
     "StudyResult",
     "StudyRuns",
     "StudySettings",
+    "StudyWarning",
+    "UnreadableChunkError",
     "choose_arx_orders",
     "process_chunk",
+    "process_pool",
     "run_study",
 ]

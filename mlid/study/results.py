@@ -48,6 +48,7 @@ __all__ = [
     "StudyResult",
     "StudyRuns",
     "kept_estimate",
+    "per_run_arrays",
 ]
 
 #: The pilot's response functions, Eq. (1): error ``Hpe`` and state ``Hpx``.
@@ -57,7 +58,9 @@ RESPONSES: tuple[str, ...] = ("Hpe", "Hpx")
 METHOD_LABELS: dict[str, str] = {"fc": "FC", "arx": "ARX"}
 
 #: Written into every chunk file; a chunk without it (or with another) is refused on resume.
-CHUNK_FORMAT = "mlid-study-chunk-2"
+#: Format 3 added the study's settings key, the chunk's index and row count and a sha256 of
+#: its arrays (:mod:`mlid.study.chunk_file`).
+CHUNK_FORMAT = "mlid-study-chunk-3"
 
 #: The arrays of a :class:`FrequencyResponseEstimate` a study keeps: the FRFs and their
 #: standard deviations (no bias, no settings).
@@ -339,6 +342,22 @@ class StudyRuns:
         if "first_run_arx/omega" in z:
             first = _get_estimate(z, "first_run_arx", np.asarray(z["first_run_arx/omega"]), "arx")
         return cls(omega=omega, methods=methods, spectra=spectra, first_run_arx=first)
+
+
+def per_run_arrays(arrays: Mapping[str, NDArray]) -> dict[str, NDArray]:
+    """The arrays of a :meth:`StudyRuns.to_arrays` mapping that hold one row per run.
+
+    Everything under a method's name (``fc/...``, ``arx/...``: estimates, parameters, CRLB,
+    convergence, statistics); not ``omega``, the spectra (summed over runs) or the first
+    run's dense estimate.
+
+    Parameters
+    ----------
+    arrays : mapping of str to ndarray
+        As :meth:`StudyRuns.to_arrays` wrote them.
+    """
+    methods = {str(v) for v in np.ravel(arrays["methods"])}
+    return {k: v for k, v in arrays.items() if k.split("/", 1)[0] in methods}
 
 
 # ------------------------------------------------------------------ flat arrays <-> objects

@@ -1,39 +1,68 @@
-"""Run (or resume) a study: chunks through an executor, one file per chunk, resume.
+"""Run (or resume) a study: chunks through an executor, one checked file per chunk.
 
-Chunks run through a :class:`concurrent.futures.Executor` (a process pool, one worker per
-core, by default). Any executor with ``submit`` works, e.g. a Dask ``distributed.Client``'s
-``get_executor()`` or Ray's ``ray.util.multiprocessing`` pool wrapped as an executor. Every
-chunk's result is written atomically to ``DIR/chunks/chunk_NNNNN.npz`` as it arrives; a
-study started again in the same directory with the same settings resumes and computes only
-the missing chunks. ``DIR/study.json`` holds the settings, the ARX orders and the chunk
-format; a directory made with other settings, or holding chunks of another format, is
-refused with a :class:`StudyError`.
+Chunks run through a :class:`concurrent.futures.Executor`: by default a process pool with one
+worker per core whose workers die with this process, even when it is killed
+(:mod:`mlid.study.workers`). Any executor with ``submit`` works, e.g. a Dask
+``distributed.Client``'s ``get_executor()`` or Ray's ``ray.util.multiprocessing`` pool wrapped
+as an executor. Every chunk's result is written atomically to ``DIR/chunks/chunk_NNNNN.npz``
+as it arrives, with the study's settings key, its index and row count and a sha256 of its
+arrays (:mod:`mlid.study.chunk_file`). ``DIR/study.json`` holds the settings, the ARX orders
+and the chunk format.
+
+Resume. A study started again in the same directory computes only the chunks not on disk.
+First every chunk file there is checked against the study, whether or not ``study.json`` is
+there (the chunks carry their own settings key):
+
+* a chunk of another study (another seed, run count, chunk size, remnant ratio or
+  definition, ARX orders or rate), of another format, changed after it was written (its
+  arrays do not match their sha256), holding another chunk's index, or with a per-run array
+  of other than its chunk's number of rows -- and a chunk file beyond the study's last
+  chunk -- is refused with a :class:`StudyError` naming the file and what does not match.
+  None of these is repaired: each says the directory holds something other than this
+  study's own results, and only the user can say which to keep.
+* a chunk file whose bytes cannot be read as an ``.npz`` at all (0 bytes, truncated, a
+  damaged zip member: what a cut copy, or a machine that stopped before the data reached
+  the disk, leaves) is deleted and computed again, with a :class:`StudyWarning` naming it.
+  Decision: recompute, not refuse. Its content is lost either way, and a chunk is a
+  deterministic function of the settings and its index (remnants from
+  ``default_rng([seed, i])``), so the recomputed chunk holds the numbers the lost one held.
+
+A ``study.json`` that cannot be read, is not JSON, is not an object with the settings, holds
+malformed ARX orders, or holds other settings is refused with a :class:`StudyError` naming
+the file (for other settings: which differ). Temporary files of writers that were killed
+are removed (:mod:`mlid.study.leftovers`).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import hashlib
 import json
-import os
+import re
 import time
-import zipfile
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from identification.atomic import atomic_path, atomic_write_text
+from identification.atomic import atomic_write_text
 from identification.jsonio import dumps
+from identification.orders import OrderError, check_orders
 from mlid.study.chunk import ChunkResult, process_chunk
+from mlid.study.chunk_file import (
+    UnreadableChunkError,
+    chunk_path,
+    read_chunk,
+    write_chunk,
+)
+from mlid.study.leftovers import remove_leftovers
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import CHUNK_FORMAT, StudyResult, StudyRuns
-from mlid.study.settings import StudyError, StudySettings
+from mlid.study.settings import StudyError, StudySettings, StudyWarning
+from mlid.study.workers import process_pool
 
 __all__ = ["run_study"]
 
-_SECONDS = "seconds/"
+_CHUNK_NAME = re.compile(r"^chunk_(\d+)\.npz$")
 
 
 def run_study(
@@ -53,7 +82,8 @@ def run_study(
     out : path
         Output directory; chunk results go to ``out/chunks/`` as they arrive.
     executor : concurrent.futures.Executor, optional
-        Where chunks run; a ``ProcessPoolExecutor`` with one worker per core by default.
+        Where chunks run; by default a process pool with one worker per core
+        (:func:`mlid.study.workers.process_pool`), shut down before this returns.
     progress : bool
         tqdm progress bar over chunks.
     on_chunk : callable, optional
@@ -62,37 +92,50 @@ def run_study(
     Raises
     ------
     StudyError
-        ``out`` is not writable, holds a study with other settings, or holds chunk files
-        this version cannot read.
+        ``out`` is not writable, its ``study.json`` is unreadable or of other settings, or
+        a chunk file there is not this study's intact chunk (see the module's docstring).
+
+    Warns
+    -----
+    StudyWarning
+        For each unreadable chunk file, deleted and computed again.
     """
     out = Path(out)
     t_start = time.perf_counter()
     stored = _prepare_dir(out, settings)
     chunk_dir = out / "chunks"
-    done = _stored_chunks(chunk_dir, settings.n_chunks)
+    remove_leftovers(out)
+    remove_leftovers(chunk_dir)
     t0 = time.perf_counter()
-    if stored is not None and stored.get("arx_orders"):
+    if settings.arx_orders is not None:
+        arx_orders = settings.arx_orders
+    elif stored is not None and stored.get("arx_orders") is not None:
         arx_orders = tuple(stored["arx_orders"])
     else:
         arx_orders = choose_arx_orders(settings)
     stage: dict[str, float] = {"arx_order_selection": time.perf_counter() - t0}
+    done = _stored_chunks(chunk_dir, settings, arx_orders)
     meta = {
         "settings": settings.to_dict(),
         "arx_orders": list(arx_orders),
-        "key": _settings_key(settings, arx_orders),
+        "key": settings.key(arx_orders),
         "chunk_format": CHUNK_FORMAT,
     }
     atomic_write_text(out / "study.json", dumps(meta, indent=1))
     todo = [i for i in range(settings.n_chunks) if i not in done]
     _run_chunks(settings, arx_orders, todo, chunk_dir, executor, progress, on_chunk)
     parts, seconds = zip(
-        *(_read_chunk(_chunk_path(chunk_dir, i)) for i in range(settings.n_chunks)), strict=True
+        *(
+            read_chunk(chunk_path(chunk_dir, i), settings, arx_orders, i)
+            for i in range(settings.n_chunks)
+        ),
+        strict=True,
     )
     for name in sorted({k for s in seconds for k in s}):
         stage[f"{name} (cpu, summed over workers)"] = sum(s.get(name, 0.0) for s in seconds)
     return StudyResult(
         settings=settings,
-        arx_orders=arx_orders,
+        arx_orders=tuple(arx_orders),
         runs=StudyRuns.concatenate(parts),
         stage_seconds=stage,
         wall_seconds=time.perf_counter() - t_start,
@@ -118,16 +161,14 @@ def _run_chunks(
         bar = tqdm(total=n, initial=n - len(todo), desc="study chunks", unit="chunk")
     own = executor is None
     if executor is None:
-        executor = cf.ProcessPoolExecutor(
-            max_workers=os.cpu_count() or 1, initializer=_single_threaded_blas
-        )
+        executor = process_pool()
     try:
         futures = [
             executor.submit(process_chunk, settings.to_dict(), i, tuple(arx_orders)) for i in todo
         ]
         for fut in cf.as_completed(futures):
             chunk: ChunkResult = fut.result()
-            _write_chunk(_chunk_path(chunk_dir, chunk.index), chunk)
+            write_chunk(chunk_path(chunk_dir, chunk.index), chunk, settings, arx_orders)
             if bar is not None:
                 bar.update(1)
             if on_chunk is not None:
@@ -139,18 +180,34 @@ def _run_chunks(
             bar.close()
 
 
-def _single_threaded_blas() -> None:
-    """Pool initializer: one BLAS thread per worker (one worker per core already uses them
-    all; nested BLAS threads made small QR calls up to 100x slower on the 2-core machine)."""
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)
-
-
-def _settings_key(settings: StudySettings, arx_orders: Sequence[int]) -> str:
-    d = {**settings.to_dict(), "arx_orders": list(arx_orders)}
-    canonical = dumps({k: d[k] for k in sorted(d)}, indent=None)
-    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+def _stored_chunks(chunk_dir: Path, settings: StudySettings, arx_orders: Sequence[int]) -> set[int]:
+    """Indices of the chunks on disk that are this study's, intact; unreadable ones deleted."""
+    n = settings.n_chunks
+    for path in sorted(chunk_dir.glob("chunk_*.npz")):
+        match = _CHUNK_NAME.match(path.name)
+        if match is None or int(match[1]) < n:
+            continue
+        try:  # a chunk of another study says how its settings differ
+            read_chunk(path, settings, arx_orders, int(match[1]))
+        except UnreadableChunkError:
+            pass
+        raise StudyError(
+            f"cannot resume from {path}: it is beyond this study's last chunk ({n} chunks of "
+            f"{settings.chunk_size} runs for {settings.runs} runs). Use another --out directory"
+        )
+    done = set()
+    for i in range(n):
+        path = chunk_path(chunk_dir, i)
+        if not path.exists():
+            continue
+        try:
+            read_chunk(path, settings, arx_orders, i)
+        except UnreadableChunkError as exc:
+            warnings.warn(f"{exc}; it is deleted and computed again", StudyWarning, stacklevel=3)
+            path.unlink()
+            continue
+        done.add(i)
+    return done
 
 
 # ------------------------------------------------------------------------ the directory
@@ -164,14 +221,10 @@ def _prepare_dir(out: Path, settings: StudySettings) -> dict[str, Any] | None:
         probe.unlink()
     except OSError as exc:
         raise StudyError(f"output directory {str(out)!r} is not writable: {exc}") from exc
-    meta = out / "study.json"
-    if not meta.exists():
+    stored = _read_study_json(out / "study.json")
+    if stored is None:
         return None
-    try:
-        stored = json.loads(meta.read_text())
-    except (OSError, ValueError) as exc:
-        raise StudyError(f"cannot read {meta} to resume the study there: {exc}") from exc
-    diff = _settings_diff(stored.get("settings", {}), settings)
+    diff = _settings_diff(stored["settings"], settings)
     if diff:
         listed = ", ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in diff.items())
         raise StudyError(
@@ -179,6 +232,43 @@ def _prepare_dir(out: Path, settings: StudySettings) -> dict[str, Any] | None:
             "use another --out directory or the same settings to resume"
         )
     return stored
+
+
+def _read_study_json(path: Path) -> dict[str, Any] | None:
+    """``study.json`` checked to be an object with the settings (and orders, if any)."""
+    if not path.exists():
+        return None
+    advice = (
+        "delete it to resume from the chunks alone (each carries its study's settings key and "
+        "is checked), or use another --out directory"
+    )
+    try:
+        stored = json.loads(path.read_text())
+    except OSError as exc:
+        raise StudyError(f"cannot read {path} to resume the study there: {exc}") from exc
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
+        raise StudyError(f"{path} is not valid JSON ({exc}); {advice}") from exc
+    if not isinstance(stored, dict) or not isinstance(stored.get("settings"), dict):
+        found = (
+            "an object without a 'settings' object"
+            if isinstance(stored, dict)
+            else f"a JSON {_json_type(stored)}"
+        )
+        raise StudyError(
+            f"{path} does not hold a study: expected a JSON object with the study's "
+            f"'settings', found {found}; {advice}"
+        )
+    if stored.get("arx_orders") is not None:
+        try:
+            check_orders(stored["arx_orders"])
+        except (TypeError, OrderError) as exc:
+            raise StudyError(f"{path} holds malformed 'arx_orders' ({exc}); {advice}") from exc
+    return stored
+
+
+def _json_type(value: Any) -> str:
+    names = {list: "list", str: "string", bool: "boolean", int: "number", float: "number"}
+    return "null" if value is None else names.get(type(value), type(value).__name__)
 
 
 def _settings_diff(theirs: dict[str, Any], settings: StudySettings) -> dict[str, tuple]:
@@ -193,62 +283,3 @@ def _settings_diff(theirs: dict[str, Any], settings: StudySettings) -> dict[str,
     ):
         diff["arx_orders"] = (theirs.get("arx_orders"), list(settings.arx_orders))
     return diff
-
-
-# --------------------------------------------------------------------------- chunk files
-def _chunk_path(chunk_dir: Path, i: int) -> Path:
-    return chunk_dir / f"chunk_{i:05d}.npz"
-
-
-def _write_chunk(path: Path, chunk: ChunkResult) -> None:
-    arrays = chunk.runs.to_arrays()
-    arrays.update({_SECONDS + k: np.asarray(v) for k, v in chunk.seconds.items()})
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-
-
-def _refuse(path: Path, why: str) -> StudyError:
-    return StudyError(
-        f"cannot resume from {path}: {why}; this version writes chunks in format "
-        f"{CHUNK_FORMAT!r}. Delete {path.parent} to recompute its chunks, or use another "
-        "--out directory"
-    )
-
-
-def _stored_format(path: Path) -> str | None:
-    """The format tag of a chunk file (``None`` for files of the first format, untagged)."""
-    try:
-        with np.load(path) as z:
-            return str(z["format"]) if "format" in z.files else None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise _refuse(path, f"it is not a readable chunk file ({exc})") from exc
-
-
-def _stored_chunks(chunk_dir: Path, n_chunks: int) -> set[int]:
-    """Indices of the chunks already on disk, each checked to be of :data:`CHUNK_FORMAT`."""
-    done = set()
-    for i in range(n_chunks):
-        path = _chunk_path(chunk_dir, i)
-        if not path.exists():
-            continue
-        fmt = _stored_format(path)
-        if fmt != CHUNK_FORMAT:
-            found = "an untagged chunk of an older version" if fmt is None else f"format {fmt!r}"
-            raise _refuse(path, f"it holds {found}")
-        done.add(i)
-    return done
-
-
-def _read_chunk(path: Path) -> tuple[StudyRuns, dict[str, float]]:
-    try:
-        with np.load(path) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise _refuse(path, f"it is not a readable chunk file ({exc})") from exc
-    if "format" not in arrays or str(arrays["format"]) != CHUNK_FORMAT:
-        raise _refuse(path, "it is not a chunk of this version")
-    seconds = {k[len(_SECONDS) :]: float(v) for k, v in arrays.items() if k.startswith(_SECONDS)}
-    try:
-        return StudyRuns.from_arrays(arrays), seconds
-    except KeyError as exc:
-        raise _refuse(path, f"it lacks the array {exc}") from exc

@@ -3,16 +3,26 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from identification.errors import InputError
+from identification.jsonio import dumps
 from identification.pilot_model import PilotModelParameters
 from mlid_env.task import TrackingTask
 
-__all__ = ["DENSE_OMEGA", "STUDY_TASK", "TRUE_THETA", "StudyError", "StudySettings"]
+__all__ = [
+    "DENSE_OMEGA",
+    "STUDY_TASK",
+    "TRUE_THETA",
+    "StudyError",
+    "StudySettings",
+    "StudyWarning",
+]
 
 #: Dense grid [rad/s] for the continuous estimates (crossover and phase margin of ARX and of
 #: the fitted models).
@@ -30,6 +40,15 @@ TRUE_THETA = PilotModelParameters().fit_vector()
 
 class StudyError(InputError):
     """A study cannot start or resume with the given settings or directory."""
+
+
+class StudyWarning(UserWarning):
+    """Something in a study's directory was repaired (an unreadable chunk computed again)."""
+
+
+#: The settings that do not decide a chunk's numbers once the ARX orders are held (they only
+#: choose the orders), left out of :meth:`StudySettings.key`.
+_NOT_IN_KEY = ("order_selection_runs",)
 
 
 @dataclass(frozen=True)
@@ -92,6 +111,42 @@ class StudySettings:
         d = dataclasses.asdict(self)
         d["arx_orders"] = None if self.arx_orders is None else list(self.arx_orders)
         return d
+
+    def decisive(self, arx_orders: Sequence[int]) -> dict[str, Any]:
+        """The settings that decide the study's numbers, with the ARX orders held for it.
+
+        Plain JSON values in a canonical form (integers as ``int``, ratios and rates as
+        ``float``), so equal studies give equal dicts whichever types they were given in.
+
+        Parameters
+        ----------
+        arx_orders : sequence of int
+            ``(na, nb_e, nb_x, nk_e, nk_x)`` held for every run (chosen or given).
+        """
+        d = {k: v for k, v in self.to_dict().items() if k not in _NOT_IN_KEY}
+        d.update(
+            runs=int(self.runs),
+            seed=int(self.seed),
+            chunk_size=int(self.chunk_size),
+            remnant_ratio=float(self.remnant_ratio),
+            arx_rate=float(self.arx_rate),
+            steady_state=bool(self.steady_state),
+            arx_orders=[int(v) for v in arx_orders],
+        )
+        return dict(sorted(d.items()))
+
+    def key(self, arx_orders: Sequence[int]) -> str:
+        """The study's settings key: sha256 (hex) of :meth:`decisive` as canonical JSON.
+
+        Every chunk file carries it; a chunk with another key belongs to another study.
+
+        Parameters
+        ----------
+        arx_orders : sequence of int
+            ``(na, nb_e, nb_x, nk_e, nk_x)`` held for every run.
+        """
+        canonical = dumps(self.decisive(arx_orders), indent=None)
+        return hashlib.sha256(canonical.encode()).hexdigest()
 
     @property
     def n_chunks(self) -> int:

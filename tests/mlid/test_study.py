@@ -137,8 +137,10 @@ def test_resume_refuses_a_chunk_of_the_old_format(tmp_path: Path) -> None:
     np.savez(chunk, fc_Hpe=np.zeros((2, 24), complex), n_runs=np.array(2))
     with pytest.raises(StudyError, match=re.escape(str(chunk)) + ".*untagged chunk of an older"):
         _run(s, tmp_path)
-    chunk.write_bytes(b"not a zip file")
-    with pytest.raises(StudyError, match=r"chunk_00001\.npz: it is not a readable chunk file"):
+    # The previous format (tagged, without settings key and checksum): refused as well.
+    arrays = dict(np.load(chunk))
+    np.savez(chunk, **arrays, format=np.asarray("mlid-study-chunk-2"))
+    with pytest.raises(StudyError, match=re.escape(str(chunk)) + ".*format 'mlid-study-chunk-2'"):
         _run(s, tmp_path)
 
 
