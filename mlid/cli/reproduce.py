@@ -1,10 +1,18 @@
-"""``mlid reproduce``: the Monte Carlo study of the seed paper (Sec. V) and its report."""
+"""``mlid reproduce``: the Monte Carlo study of the seed paper (Sec. V) and its report.
+
+A study's repairs (an unreadable chunk file deleted and computed again,
+:class:`~mlid.study.StudyWarning`) are printed as one line ``mlid: warning: <message>`` on
+stderr; refusals (:class:`~mlid.study.StudyError`) end the command with exit status 2.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+import warnings
 from pathlib import Path
+from typing import Any
 
 from mlid.cli.common import CliError
 
@@ -12,6 +20,23 @@ __all__ = ["run_reproduce"]
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
+    from mlid.study import StudyWarning
+
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+
+        def show(message: Any, category: type, *rest: Any, **kwargs: Any) -> None:
+            # A study's warnings as one line on stderr; any other as Python shows it.
+            if issubclass(category, StudyWarning):
+                print(f"mlid: warning: {' '.join(str(message).split())}", file=sys.stderr)
+            else:
+                shown(message, category, *rest, **kwargs)
+
+        warnings.showwarning = show
+        return _reproduce(args)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     from mlid.report import write_report
     from mlid.study import StudyError, StudySettings, run_study
 

@@ -1,9 +1,11 @@
 """The report of a study: ``table3.csv``/``.md``, ``anova.csv``, figures, ``report.md``,
 and ``summary.json`` last.
 
-Every file is written atomically (temporary name, then rename), and ``summary.json`` (with
-``"complete": true`` and the report's own time) last, so an interrupted report never looks
-like a finished one.
+The files are written into a staging folder and published together
+(:func:`mlid.report.folder.staged_report`): ``summary.json`` -- with ``"complete": true``,
+the report's own time and the sha256 of every other file -- comes last, and an interrupted
+report leaves the previous one untouched or says it is incomplete
+(:func:`mlid.report.folder.read_report` checks a folder).
 """
 
 from __future__ import annotations
@@ -15,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from identification.atomic import atomic_write_text
 from identification.jsonio import dumps
 from mlid.report import readings
 from mlid.report.figures import study_figures, sweep_figures
+from mlid.report.folder import MANIFEST, file_digests, staged_report
 from mlid.report.measures import Sweep, at_bound_fraction, no_crossover_runs, std_agreement
 from mlid.report.tables import (
     COMPARED,
@@ -52,7 +54,7 @@ def write_report(
     result : StudyResult
         The study (:func:`mlid.study.run_study`).
     out : path
-        Report directory (the study's own, usually).
+        Report directory (the study's own, usually); created if missing.
     sweep : sequence of (float, StudyResult), optional
         Studies over the remnant ratio, ascending, for Figs. 14-15.
     started : float, optional
@@ -63,31 +65,37 @@ def write_report(
     -------
     dict
         The content of ``summary.json``.
+
+    Raises
+    ------
+    OSError
+        A file cannot be written (the folder keeps its previous report, untouched).
     """
-    out = Path(out)
     t0 = time.perf_counter()
     runs = result.runs
-    rows = parameter_table(runs)
-    atomic_write_text(out / "table3.csv", csv_text(rows))
-    atomic_write_text(out / "table3.md", "\n".join(table3_markdown(rows)) + "\n")
-    tests = {"parameters": parameter_tests(runs), "statistics": statistic_tests(runs)}
-    anova = tests["parameters"] + tests["statistics"]
-    atomic_write_text(out / "anova.csv", csv_text(anova))
-    files = study_figures(runs, out)
-    if sweep:
-        files.update(sweep_figures(sweep, out))
-    agreement = std_agreement(runs)
-    beyond = paper_ratio_notes(rows)
-    differences = readings.paper_differences(result, rows)
-    reading = _figure_readings(result, agreement, tests, sweep)
-    text = _report_text(result, rows, beyond, differences, reading, files)
-    atomic_write_text(out / "report.md", text + _times_text(result))
-    wall = {"chunks_and_setup": result.wall_seconds, "report": time.perf_counter() - t0}
-    if started is not None:
-        wall["total"] = time.perf_counter() - started
-    notes = beyond + ([" ".join(differences)] if differences else [])
-    summary = _summary(result, rows, notes, agreement, anova, files, wall)
-    atomic_write_text(out / "summary.json", dumps(summary, indent=1))
+    with staged_report(out) as stage:
+        rows = parameter_table(runs)
+        (stage / "table3.csv").write_text(csv_text(rows))
+        (stage / "table3.md").write_text("\n".join(table3_markdown(rows)) + "\n")
+        tests = {"parameters": parameter_tests(runs), "statistics": statistic_tests(runs)}
+        anova = tests["parameters"] + tests["statistics"]
+        (stage / "anova.csv").write_text(csv_text(anova))
+        files = study_figures(runs, stage)
+        if sweep:
+            files.update(sweep_figures(sweep, stage))
+        agreement = std_agreement(runs)
+        beyond = paper_ratio_notes(rows)
+        differences = readings.paper_differences(result, rows)
+        reading = _figure_readings(result, agreement, tests, sweep)
+        text = _report_text(result, rows, beyond, differences, reading, files)
+        (stage / "report.md").write_text(text + _times_text(result))
+        wall = {"chunks_and_setup": result.wall_seconds, "report": time.perf_counter() - t0}
+        if started is not None:
+            wall["total"] = time.perf_counter() - started
+        notes = beyond + ([" ".join(differences)] if differences else [])
+        summary = _summary(result, rows, notes, agreement, anova, files, wall)
+        summary["files"] = file_digests(stage)
+        (stage / MANIFEST).write_text(dumps(summary, indent=1))
     return summary
 
 

@@ -4,8 +4,11 @@ known by construction, and the sentences must say so (and the opposite when the 
 
 from __future__ import annotations
 
+import errno
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +16,9 @@ import pytest
 
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
-from mlid.report import readings, write_report
+from mlid.report import ReportError, read_report, readings, write_report
+from mlid.report import writer as report_writer
+from mlid.report.folder import MARKER
 from mlid.report.tables import parameter_table, statistic_tests, true_loop_properties
 from mlid.study import (
     DENSE_OMEGA,
@@ -250,3 +255,98 @@ def test_write_report_on_constructed_runs(tmp_path: Path) -> None:
     report = (tmp_path / "report.md").read_text()
     assert f"below FC's for {N_PARAMETERS} of {N_PARAMETERS} parameters" in report
     assert summary["figures"]["fig8"] == "fig08_bode_one_run.png"
+    # The manifest lists every other file, and nothing else (no temporary, no marker) is there.
+    assert read_report(tmp_path) == summary
+    names = {p.name for p in tmp_path.iterdir()}
+    assert names == set(summary["files"]) | {"summary.json"}
+    assert set(summary["figures"].values()) <= names
+
+
+# ---------------------------------------------------------------- the report folder
+# The figures are replaced by one small file (drawing them takes seconds and is tested
+# above): these tests are about which files the folder holds when.
+def _one_figure(runs: StudyRuns, out: Path) -> dict[str, str]:
+    (out / "fig08_bode_one_run.png").write_bytes(b"figure")
+    return {"fig8": "fig08_bode_one_run.png"}
+
+
+def _disk_full(runs: StudyRuns, out: Path) -> dict[str, str]:
+    (out / "fig08_bode_one_run.png").write_bytes(b"")  # what a full disk leaves
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_report_interrupted_while_written_leaves_the_previous_one(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    write_report(_result(ARX_BETTER), tmp_path)
+    before = _files(tmp_path)
+    monkeypatch.setattr(report_writer, "study_figures", _disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        write_report(_result(FC_BETTER), tmp_path)
+    assert _files(tmp_path) == before  # the staged files are gone, the old report untouched
+    assert read_report(tmp_path)["table3_direction_holds"] is True  # ARX_BETTER's
+
+
+def test_first_report_interrupted_leaves_no_report(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(report_writer, "study_figures", _disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        write_report(_result(ARX_BETTER), tmp_path)
+    assert _files(tmp_path) == {}  # no table3.csv without report.md, no 0-byte png
+    with pytest.raises(ReportError, match=r"holds no complete report: no summary\.json"):
+        read_report(tmp_path)
+
+
+def test_report_interrupted_while_published_says_incomplete(tmp_path, monkeypatch) -> None:
+    import os
+
+    from mlid.report import folder
+
+    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    renames, replace = [], os.replace
+
+    def stop_after_two(src, dst) -> None:  # the marker, then one report file
+        if len(renames) == 2:
+            raise OSError(errno.EIO, "interrupted")
+        renames.append(dst)
+        replace(src, dst)
+
+    monkeypatch.setattr(folder.os, "replace", stop_after_two)
+    with pytest.raises(OSError, match="interrupted"):
+        write_report(_result(ARX_BETTER), tmp_path)
+    assert (tmp_path / MARKER).is_file() and not (tmp_path / "summary.json").exists()
+    with pytest.raises(ReportError, match=f"is incomplete .*{MARKER}"):
+        read_report(tmp_path)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
+    monkeypatch.undo()
+    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    write_report(_result(ARX_BETTER), tmp_path)  # the next run finishes it
+    assert not (tmp_path / MARKER).exists()
+    read_report(tmp_path)
+
+
+def test_leftovers_of_a_killed_writer_are_removed(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    dead = subprocess.Popen([sys.executable, "-c", ""])
+    dead.wait()  # a pid no process has now
+    staging = tmp_path / f".report.{dead.pid}-0123abcd.part"
+    staging.mkdir()
+    (staging / "fig08_bode_one_run.png").write_bytes(b"")
+    (tmp_path / f".table3.{dead.pid}-0123abcd.part.csv").write_text("half")
+    write_report(_result(ARX_BETTER), tmp_path)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    read_report(tmp_path)
+
+
+def test_read_report_finds_a_changed_file(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    write_report(_result(ARX_BETTER), tmp_path)
+    with open(tmp_path / "table3.csv", "a") as fh:
+        fh.write("edited\n")
+    with pytest.raises(ReportError, match=r"table3\.csv is not the file the report wrote"):
+        read_report(tmp_path)
+    (tmp_path / "table3.csv").unlink()
+    with pytest.raises(ReportError, match=r"lacks table3\.csv, listed in"):
+        read_report(tmp_path)
