@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test test-slow test-full lint bench clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -19,7 +19,15 @@ demo: $(STAMP)
 	$(VENV)/bin/mlid reproduce --runs 10000 --out mlid-report
 
 # One BLAS thread: the tests' many small QR/lstsq calls run far slower with threads on 2 cores.
+# `make test` is the fast suite (under 3 minutes on 2 cores); tests marked `slow` (RL training,
+# notebooks, Monte Carlo checks with hundreds of runs) run in `make test-slow`; CI runs both.
 test: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m "not slow"
+
+test-slow: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m slow
+
+test-full: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 lint: $(STAMP)

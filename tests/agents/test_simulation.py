@@ -81,6 +81,7 @@ def test_lead_times_follow_the_slowest_mode() -> None:
     assert noise_settle_time(TrackingTask(run_in=40.0)) == 0.0
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_steady_state_start_of_a_slower_pilot() -> None:
     # The computed run-in puts the slower pilot in its periodic steady state too: a run-in one
     # period longer changes u by less than the 1e-9 tolerance.
@@ -123,6 +124,7 @@ def test_ensemble_scaling_sets_the_expected_ratio() -> None:
     assert ep.n.var(axis=1).std() > 0  # runs scatter, unlike per-run scaling
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_chunks_concatenate_to_the_same_result_and_seed_repeats() -> None:
     whole = simulate_pilot_model(6, remnant_ratio=0.1, seed=7, chunk_size=4)
     again = simulate_pilot_model(6, remnant_ratio=0.1, seed=7, chunk_size=4)

@@ -203,6 +203,7 @@ def test_unreadable_file_is_a_user_error(recorded: Path, monkeypatch, capsys) ->
     assert "cannot read the episode file" in _refused(capsys, argv)
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_simulate_agent_and_train_commands(tmp_path: Path) -> None:
     from agents.rl.agent import load_agent
 

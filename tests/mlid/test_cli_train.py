@@ -11,6 +11,7 @@ from identification import Episode
 from mlid.cli.train import add_train_arguments, run_simulate_agent, run_train
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_cli_pieces(tmp_path) -> None:
     parser = argparse.ArgumentParser()
     add_train_arguments(parser)

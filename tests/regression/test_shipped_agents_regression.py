@@ -20,6 +20,8 @@ from agents.rl.pilot import rms_error, simulate_agent
 from agents.simulation import record, simulate_pilot_model
 from mlid.compare import PilotIdentification, compare_pilots
 
+pytestmark = pytest.mark.slow  # flies both shipped agents: make test-slow
+
 #: Band of the input frequencies [rad/s] (Table 2).
 BAND = (0.38, 16.3)
 

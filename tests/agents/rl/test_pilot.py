@@ -12,6 +12,7 @@ from identification import Episode, fc_identify
 from mlid_env.task import TrackingTask
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_pilot_flies_like_the_single_wrapped_env(small_agent) -> None:
     # Batched adapter (PilotInterface in numpy) and single env in the gymnasium wrappers run
     # the same blocks on the same numbers in their own order: their flights must agree to the
@@ -33,6 +34,7 @@ def test_pilot_flies_like_the_single_wrapped_env(small_agent) -> None:
     assert_array_equal(pilot.noise[:, 0], n)
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_episode_file_is_an_ordinary_episode(pretrained, tmp_path) -> None:
     out = tmp_path / "agent.npz"
     ep = simulate_agent("pretrained", 2, seed=0, out=out)
@@ -48,6 +50,7 @@ def test_episode_file_is_an_ordinary_episode(pretrained, tmp_path) -> None:
     assert np.all(np.isfinite(frf.Hpe)) and np.all(np.isfinite(frf.Hpx))
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_motor_noise_is_stored_as_the_remnant(small_agent) -> None:
     # The recorded n is the noise the chain added, and it enters u: with two runs of different
     # noise but the same network, u differs exactly where n does.

@@ -11,6 +11,7 @@ from agents.rl.pilot import simulate_agent
 from agents.rl.training import default_hyperparameters, sb3_kwargs, train_agent
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_training_improves_over_the_untrained_policy() -> None:
     # 16,384 PPO steps (16 updates of 8 envs x 128 steps), seed 0, error and error rate seen.
     # Flown on the paper's forcing functions (deterministic, 90 s from rest) the untrained
@@ -28,6 +29,7 @@ def test_training_improves_over_the_untrained_policy() -> None:
     assert ret_after > ret_before / 25  # RMS error at least 5 times smaller
 
 
+@pytest.mark.slow  # RL training or flights / long simulations: make test-slow
 def test_sac_trains_saves_and_loads(tmp_path) -> None:
     path = tmp_path / "sac.zip"
     result = train_agent(
