@@ -16,9 +16,13 @@ name     meaning                                                 unit
 ``n``    remnant (only when known, i.e. simulated)               control unit
 =======  ======================================================  =============
 
-Several runs stack as arrays of shape ``(runs, samples)``; ``t`` is ``(samples,)``.
+Several runs stack as arrays of shape ``(runs, samples)``; ``t`` is ``(samples,)``. Signals
+are real numbers: complex, boolean or text arrays, ragged lists and objects that are not
+numbers are refused, naming the signal (a complex signal is not silently cut to its real
+part).
 
-File formats (chosen by suffix):
+File formats (chosen by suffix; read and written by :mod:`identification.episode_io`, whose
+docstring says what each reader refuses and why):
 
 * ``.npz`` -- arrays ``t``, ``ft``, ``fd``, ``e``, ``u``, ``x`` (and ``n``), scalar ``dt`` and,
   when known, the forcing-function definitions as ``target_k``, ``target_amplitude``,
@@ -26,14 +30,14 @@ File formats (chosen by suffix):
   provenance as the JSON text ``metadata_json``. A file that defines a forcing function must
   give its period: there is no default (a recording's period is its own).
 * ``.mat`` -- MATLAB file with the same variable names (``scipy.io``).
-* ``.csv`` -- one run, header ``t,ft,fd,e,u,x[,n]``; ``dt`` from the ``t`` column.
+* ``.csv`` -- one run, header ``t,ft,fd,e,u,x[,n]``, delimiter ``,``, ``#`` comment lines
+  skipped; ``dt`` from the ``t`` column.
 """
 
 from __future__ import annotations
 
-import csv
 import json
-import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -41,9 +45,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from identification.atomic import atomic_path
 from identification.checks import as_signal, check_dt, check_same_shape
-from identification.errors import InputError
+from identification.episode_io import EpisodeFormatError, read_arrays, write_arrays
 from identification.jsonio import dumps
 from identification.multisine import Multisine
 
@@ -51,16 +54,57 @@ __all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
 
 #: Signals every episode has, in file-column order.
 SIGNALS: tuple[str, ...] = ("ft", "fd", "e", "u", "x")
-_SUFFIXES = (".npz", ".csv", ".mat")
 
 
-class EpisodeFormatError(InputError):
-    """A recorded-episode file or array set does not have the expected content."""
+def _as_float(name: str, value: Any) -> NDArray[np.float64]:
+    """``value`` as a float array; refuses what is not real numbers, naming ``name``.
+
+    Integers and floats of any width convert; ``None`` in a list of numbers reads as NaN
+    (refused later as such). Complex values are refused, not cut to their real part.
+    """
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise EpisodeFormatError(
+            f"{name!r} must be an array of numbers; got a ragged or irregular "
+            f"{type(value).__name__} (rows of different lengths?)"
+        ) from exc
+    kind = arr.dtype.kind
+    if kind == "c":
+        raise EpisodeFormatError(
+            f"{name!r} is complex ({arr.dtype}); expected real samples (take .real yourself "
+            "if the imaginary part is only rounding)"
+        )
+    if kind == "b":
+        raise EpisodeFormatError(f"{name!r} holds booleans; expected numbers")
+    if kind in "US":
+        shown = f" {str(arr.reshape(-1)[0])[:40]!r}" if arr.size else ""
+        raise EpisodeFormatError(f"{name!r} must be numeric; got text{shown} ({arr.dtype})")
+    if kind not in "iufO":
+        raise EpisodeFormatError(f"{name!r} must be numeric; got dtype {arr.dtype}")
+    if kind == "O":
+        try:
+            return np.asarray(arr, dtype=float)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise EpisodeFormatError(
+                f"{name!r} must be numeric; got Python objects that are not real numbers ({exc})"
+            ) from exc
+    return arr.astype(float, copy=False)
 
 
 def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    """``value`` checked by :func:`~identification.checks.as_signal`, errors as this module's."""
-    return as_signal(name, value, min_samples=2, error=EpisodeFormatError)
+    """``value`` as numbers, checked by :func:`~identification.checks.as_signal`."""
+    return as_signal(name, _as_float(name, value), min_samples=2, error=EpisodeFormatError)
+
+
+def _dt(value: Any) -> float:
+    """The sample time [s] given as a number or a one-element array, checked positive finite."""
+    if value is None or isinstance(value, (bool, np.bool_, str, bytes)):
+        raise EpisodeFormatError(f"dt must be a number of seconds; got {value!r}")
+    arr = _as_float("dt", value)
+    if arr.size != 1:
+        raise EpisodeFormatError(f"dt must be one number of seconds; got shape {arr.shape}")
+    return check_dt(float(arr.reshape(())), error=EpisodeFormatError)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,10 +143,7 @@ class Episode:
         t = _signal("t", self.t)
         if t.ndim != 1:
             raise EpisodeFormatError(f"t must have shape (samples,); got {t.shape}")
-        dt_in = self.dt
-        if isinstance(dt_in, np.ndarray) and dt_in.ndim == 0:
-            dt_in = dt_in.item()  # a scalar read from a file
-        dt = check_dt(dt_in, error=EpisodeFormatError)
+        dt = _dt(self.dt)
         if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9 * max(1.0, abs(t[-1]))):
             raise EpisodeFormatError(
                 f"t must be uniformly spaced by dt={dt} s; got steps between "
@@ -112,8 +153,15 @@ class Episode:
         arrays = {name: _signal(name, getattr(self, name)) for name in names}
         shape = check_same_shape(arrays, error=EpisodeFormatError)
         if shape[-1] != t.size:
+            transposed = len(shape) == 2 and shape[0] == t.size
             raise EpisodeFormatError(
                 f"signals have {shape[-1]} samples but t has {t.size}; they must match"
+                + (
+                    f" (the signals look transposed: shape {shape} is (samples, runs); give "
+                    "them as (runs, samples))"
+                    if transposed
+                    else ""
+                )
             )
         for name, arr in {"t": t, **arrays}.items():
             # A read-only view, not a copy: Monte Carlo episodes are large (10,000 x 8192).
@@ -218,8 +266,8 @@ class Episode:
         """Write the episode; the format follows the suffix (``.npz``, ``.mat`` or ``.csv``).
 
         The file is written to a temporary name and renamed, so an interrupted write never
-        leaves a truncated file under ``path``. The metadata go in as strict JSON (NaN and
-        infinity as ``null``).
+        leaves a truncated file under ``path``; errors name ``path``, never the temporary
+        name. The metadata go in as strict JSON (NaN and infinity as ``null``).
 
         Parameters
         ----------
@@ -234,25 +282,23 @@ class Episode:
         Raises
         ------
         EpisodeFormatError
-            For an unknown suffix, or several runs to a ``.csv`` file.
-        FileNotFoundError
-            If the directory does not exist.
+            For several runs to a ``.csv`` file; and as
+            :func:`~identification.episode_io.write_arrays` raises it (an unknown suffix, a
+            ``path`` that is a directory).
+        OSError
+            From :func:`~identification.episode_io.write_arrays`: ``FileNotFoundError`` if the
+            directory does not exist, the error of a failed write (permission, disk full)
+            naming ``path``.
         """
-        path = Path(path)
-        suffix = _check_suffix(path)
-        if not path.parent.exists():
-            raise FileNotFoundError(f"directory {str(path.parent)!r} does not exist")
-        with atomic_path(path) as tmp:
-            if suffix == ".csv":
-                self._write_csv(tmp)
-            elif suffix == ".npz":
-                with open(tmp, "wb") as fh:
-                    np.savez(fh, **self._to_arrays())  # noisy floats do not compress
-            else:
-                import scipy.io
-
-                scipy.io.savemat(tmp, self._to_arrays(), do_compression=True)
-        return path
+        if Path(path).suffix.lower() != ".csv":
+            return write_arrays(path, self._to_arrays())
+        if self.n_runs != 1:
+            raise EpisodeFormatError(
+                f"a .csv file holds one run; this episode has {self.n_runs}. "
+                "Use .npz or .mat, or save episode.run(i)."
+            )
+        ep = self.run(0)
+        return write_arrays(path, {"t": ep.t, **ep.signals()})
 
     def _to_arrays(self) -> dict[str, Any]:
         arrays: dict[str, Any] = {"t": self.t, **self.signals(), "dt": np.float64(self.dt)}
@@ -265,19 +311,6 @@ class Episode:
                 arrays[f"{name}_period"] = np.float64(ms.period)
         arrays["metadata_json"] = np.array(dumps(self.metadata, indent=None))
         return arrays
-
-    def _write_csv(self, path: Path) -> None:
-        if self.n_runs != 1:
-            raise EpisodeFormatError(
-                f"a .csv file holds one run; this episode has {self.n_runs}. "
-                "Use .npz or .mat, or save episode.run(i)."
-            )
-        ep = self.run(0)
-        cols = ["t", *SIGNALS] + (["n"] if ep.n is not None else [])
-        data = np.column_stack([getattr(ep, c) for c in cols])
-        with open(path, "w", newline="") as fh:
-            fh.write(",".join(cols) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
     @classmethod
     def load(cls, path: str | Path) -> Episode:
@@ -297,42 +330,25 @@ class Episode:
         FileNotFoundError
             If ``path`` does not exist.
         EpisodeFormatError
-            For an unknown suffix, a missing signal or inconsistent arrays, a forcing-function
-            definition without its period, or metadata that are not JSON text of an object;
-            the message names the file and the key.
+            For an unknown suffix, a file that is empty, truncated, corrupt or of another
+            format than its suffix (:mod:`identification.episode_io`), a missing signal or
+            inconsistent arrays, a forcing-function definition without its period, or
+            metadata that are not JSON text of an object; the message names the file and the
+            key (or the line, in a CSV file).
         """
-        path = Path(path)
-        suffix = _check_suffix(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"no episode file at {str(path)!r}")
-        if suffix == ".csv":
-            return cls._read_csv(path)
-        if suffix == ".npz":
-            try:
-                with np.load(path, allow_pickle=False) as npz:
-                    data = {k: npz[k] for k in npz.files}
-            except (ValueError, OSError) as exc:
-                raise EpisodeFormatError(f"{path} is not a readable .npz file: {exc}") from exc
-        else:
-            import scipy.io
-
-            try:
-                raw = scipy.io.loadmat(path, squeeze_me=True)
-            except (ValueError, OSError, NotImplementedError) as exc:
-                raise EpisodeFormatError(f"{path} is not a readable .mat file: {exc}") from exc
-            data = {k: v for k, v in raw.items() if not k.startswith("__")}
+        data = read_arrays(path, ("t", *SIGNALS), ("n",))
         return cls.from_arrays(data, source=str(path))
 
     @classmethod
-    def from_arrays(cls, data: dict[str, Any], source: str = "arrays") -> Episode:
+    def from_arrays(cls, data: Mapping[str, Any], source: str = "arrays") -> Episode:
         """Build an episode from a mapping of arrays named as in the file formats.
 
         Parameters
         ----------
-        data : dict
-            Arrays by the names of the module docstring. ``t`` may be missing if ``dt`` [s]
-            is given (then ``t = dt * arange(samples)``) and ``dt`` may be missing if ``t``
-            [s] is given.
+        data : mapping of str to array_like
+            Arrays by the names of the module docstring. ``t`` [s] may be missing if ``dt``
+            [s] is given (then ``t = dt * arange(samples)``) and ``dt`` may be missing if
+            ``t`` is given. ``n`` may be missing or None.
         source : str
             What the arrays came from (a file name), for messages.
 
@@ -343,44 +359,65 @@ class Episode:
         Raises
         ------
         EpisodeFormatError
-            For missing or non-numeric signals, no timing, a forcing-function definition
-            without its period, or unreadable ``metadata_json``; the message names ``source``
-            and the key.
+            For missing or non-numeric signals, no timing, signals of shape ``(a, b)`` with
+            ``a > b`` and no ``t`` (they look transposed; see below), a forcing-function
+            definition without its period, or unreadable ``metadata_json``; the message
+            names ``source`` and the key.
+
+        Notes
+        -----
+        Two-dimensional signals are ``(runs, samples)``. Without ``t`` the shape alone
+        decides, and a recording of more runs than samples is far likelier to be a
+        ``(samples, runs)`` array (8192 samples of 6 runs read as 8192 runs of 6 samples) than
+        a real one, so it is refused with that hint. Giving ``t`` settles it (its length is
+        the number of samples), so a Monte Carlo set of 10,000 runs of 8192 samples with its
+        ``t`` is read as it is.
         """
+        if not isinstance(data, Mapping):
+            raise EpisodeFormatError(
+                f"{source}: data must be a mapping of names to arrays (a dict); "
+                f"got {type(data).__name__}"
+            )
         missing = [s for s in SIGNALS if s not in data]
         if missing:
             raise EpisodeFormatError(
                 f"{source} lacks the signal(s) {missing}; expected {list(SIGNALS)} "
-                f"(and t or dt); found {sorted(data)}"
+                f"(and t or dt); found {sorted(map(str, data))}"
             )
-        arrays = {s: _numeric(data, s, source) for s in SIGNALS}
-        n = _numeric(data, "n", source) if "n" in data else None
-        # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.
-        samples = arrays["u"].shape[-1] if arrays["u"].ndim else 0
-        if "dt" in data:
-            dt_arr = _numeric(data, "dt", source)
-            if dt_arr.size != 1:
+        try:
+            return cls._from_arrays(data, source)
+        except EpisodeFormatError as exc:
+            if str(exc).startswith(source):
+                raise
+            raise EpisodeFormatError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def _from_arrays(cls, data: Mapping[str, Any], source: str) -> Episode:
+        arrays = {s: _as_float(s, data[s]) for s in SIGNALS}
+        n = _as_float("n", data["n"]) if data.get("n") is not None else None
+        if "t" in data:
+            t = _signal("t", _as_float("t", data["t"]).ravel())  # MATLAB columns are (N, 1)
+            if "dt" in data:
+                dt = _dt(data["dt"])
+            else:
+                dt = float(np.mean(np.diff(t)))
+                if not dt > 0:
+                    raise EpisodeFormatError(
+                        f"t must increase; its mean step is {dt:.6g} s (rows in reverse order?)"
+                    )
+        elif "dt" in data:
+            dt = _dt(data["dt"])
+            shape = _signal("u", arrays["u"]).shape
+            if len(shape) == 2 and shape[0] > shape[1]:
                 raise EpisodeFormatError(
-                    f"{source}: dt must be one number of seconds; got shape {dt_arr.shape}"
+                    f"signals have shape {shape}, which reads as {shape[0]} runs of {shape[1]} "
+                    f"samples: they look transposed ((samples, runs)). Give them as (runs, "
+                    f"samples), or give t (shape ({shape[1]},)) to confirm the shape"
                 )
-            dt = float(dt_arr.reshape(()))
-        elif "t" in data:
-            t_arr = _numeric(data, "t", source).ravel()
-            if t_arr.size < 2:
-                raise EpisodeFormatError(f"{source}: t needs at least 2 samples")
-            dt = float(np.mean(np.diff(t_arr)))
+            # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.
+            t = dt * np.arange(shape[-1])
         else:
             raise EpisodeFormatError(f"{source} has neither t nor dt; one is needed for timing")
-        t = _numeric(data, "t", source).ravel() if "t" in data else dt * np.arange(samples)
-        u_shape = arrays["u"].shape
-        if len(u_shape) == 2 and u_shape[0] > u_shape[1]:
-            warnings.warn(
-                f"{source}: signals have shape {u_shape}, read as (runs, samples) = "
-                f"({u_shape[0]} runs, {u_shape[1]} samples); if they are (samples, runs), "
-                "transpose them before loading",
-                UserWarning,
-                stacklevel=3,
-            )
         target = _read_multisine(data, "target", source)
         disturbance = _read_multisine(data, "disturbance", source)
         metadata = _read_metadata(data, source)
@@ -388,55 +425,16 @@ class Episode:
             t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays
         )
 
-    @classmethod
-    def _read_csv(cls, path: Path) -> Episode:
-        with open(path, newline="") as fh:
-            reader = csv.reader(fh)
-            try:
-                header = [h.strip() for h in next(reader)]
-            except StopIteration:
-                raise EpisodeFormatError(
-                    f"{path} is empty; expected a header t,ft,fd,e,u,x[,n]"
-                ) from None
-        missing = [c for c in ("t", *SIGNALS) if c not in header]
-        if missing:
-            raise EpisodeFormatError(
-                f"{path} lacks the column(s) {missing}; expected header t,ft,fd,e,u,x[,n], "
-                f"found {','.join(header)}"
-            )
-        try:
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        except ValueError as exc:
-            raise EpisodeFormatError(f"{path} has non-numeric or ragged rows: {exc}") from exc
-        if data.shape[1] != len(header):
-            raise EpisodeFormatError(
-                f"{path}: {data.shape[1]} columns but {len(header)} header names"
-            )
-        cols = {name: data[:, i] for i, name in enumerate(header)}
-        return cls.from_arrays(cols, source=str(path))
 
-
-def _check_suffix(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix not in _SUFFIXES:
-        raise EpisodeFormatError(
-            f"unknown episode file suffix {path.suffix!r} for {str(path)!r}; "
-            f"expected one of {', '.join(_SUFFIXES)}"
-        )
-    return suffix
-
-
-def _numeric(data: dict[str, Any], key: str, source: str) -> NDArray[np.float64]:
+def _numeric(data: Mapping[str, Any], key: str, source: str) -> NDArray[np.float64]:
     """``data[key]`` as a float array; a non-numeric entry names ``source`` and ``key``."""
     try:
-        return np.asarray(data[key], dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise EpisodeFormatError(
-            f"{source}: {key!r} must be numeric; got {type(data[key]).__name__}"
-        ) from exc
+        return _as_float(key, data[key])
+    except EpisodeFormatError as exc:
+        raise EpisodeFormatError(f"{source}: {exc}") from exc
 
 
-def _read_multisine(data: dict[str, Any], name: str, source: str) -> Multisine | None:
+def _read_multisine(data: Mapping[str, Any], name: str, source: str) -> Multisine | None:
     """The ``name`` (target, disturbance) forcing function defined in ``data``, if any."""
     keys = [f"{name}_{p}" for p in ("k", "amplitude", "phase", "period")]
     if not any(k in data for k in keys):
@@ -468,7 +466,7 @@ def _read_multisine(data: dict[str, Any], name: str, source: str) -> Multisine |
         ) from exc
 
 
-def _read_metadata(data: dict[str, Any], source: str) -> dict[str, Any]:
+def _read_metadata(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     """The provenance stored as JSON text under ``metadata_json`` ({} when there is none)."""
     if "metadata_json" not in data:
         return {}

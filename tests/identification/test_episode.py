@@ -70,28 +70,6 @@ def test_average_and_run_selection() -> None:
         ep.run(5)
 
 
-def test_bad_files(tmp_path: Path) -> None:
-    ep = _episode()
-    with pytest.raises(EpisodeFormatError, match=r"unknown episode file suffix '\.txt'"):
-        ep.save(tmp_path / "ep.txt")
-    with pytest.raises(EpisodeFormatError, match="one run"):
-        ep.save(tmp_path / "ep.csv")
-    bad = tmp_path / "bad.csv"
-    bad.write_text("t,ft,fd,e,u\n0,0,0,0,0\n0.01,0,0,0,0\n")
-    with pytest.raises(EpisodeFormatError, match=r"lacks the column\(s\) \['x'\]"):
-        Episode.load(bad)
-    np.savez(
-        tmp_path / "bad.npz", ft=np.ones(3), fd=np.ones(3), e=np.ones(3), u=np.ones(3), dt=0.01
-    )
-    with pytest.raises(EpisodeFormatError, match=r"lacks the signal\(s\) \['x'\]"):
-        Episode.load(tmp_path / "bad.npz")
-    with pytest.raises(FileNotFoundError, match="no episode file"):
-        Episode.load(tmp_path / "missing.npz")
-    (tmp_path / "junk.npz").write_text("not a zip")
-    with pytest.raises(EpisodeFormatError, match=r"not a readable \.npz"):
-        Episode.load(tmp_path / "junk.npz")
-
-
 def test_bad_arrays() -> None:
     t = 0.01 * np.arange(5)
     ok = {k: np.zeros(5) for k in ("ft", "fd", "e", "u", "x")}
@@ -105,10 +83,109 @@ def test_bad_arrays() -> None:
         Episode(t=t, dt=-0.01, **ok)
 
 
-def test_transposed_looking_arrays_warn() -> None:
-    sig = {k: np.zeros((50, 4)) for k in ("ft", "fd", "e", "u", "x")}
-    with pytest.warns(UserWarning, match=r"read as \(runs, samples\)"):
-        Episode.from_arrays({**sig, "dt": 0.01})
+# ------------------------------------------------------------- arrays a user hands in
+_OK = {k: np.zeros(8) for k in ("ft", "fd", "e", "u", "x")}
+_T = 0.01 * np.arange(8)
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        # Python API row 5: a dt of two values, through the constructor and from_arrays.
+        (
+            lambda: Episode(t=_T, dt=np.array([0.01, 0.01]), **_OK),
+            r"^dt must be one number of seconds; got shape \(2,\)$",
+        ),
+        (
+            lambda: Episode.from_arrays({**_OK, "dt": [0.01, 0.01]}),
+            r"^arrays: dt must be one number of seconds; got shape \(2,\)$",
+        ),
+        # Row 8: dt=NaN names dt (not the t built from it).
+        (
+            lambda: Episode.from_arrays({**_OK, "dt": np.nan}),
+            r"^arrays: dt must be positive and finite \[s\]; got nan$",
+        ),
+        # Row 9: dt as text.
+        (
+            lambda: Episode.from_arrays({**_OK, "dt": "abc"}),
+            r"^arrays: dt must be a number of seconds; got 'abc'$",
+        ),
+        (lambda: Episode(t=_T, dt="abc", **_OK), r"^dt must be a number of seconds; got 'abc'$"),
+        (lambda: Episode(t=_T, dt=True, **_OK), r"^dt must be a number of seconds; got True$"),
+        # Row 10: a signal of strings is named.
+        (
+            lambda: Episode.from_arrays({**_OK, "u": ["a"] * 8, "dt": 0.01}),
+            r"^arrays: 'u' must be numeric; got text 'a' \(<U1\)$",
+        ),
+        # Row 11: complex signals are refused, not cut to their real part.
+        (
+            lambda: Episode.from_arrays({**_OK, "e": np.full(8, 1 + 1j), "dt": 0.01}),
+            r"^arrays: 'e' is complex \(complex128\); expected real samples",
+        ),
+        (lambda: Episode(t=_T, dt=0.01, **{**_OK, "x": np.full(8, 1j)}), r"^'x' is complex"),
+        # Row 12: a ragged list is named.
+        (
+            lambda: Episode.from_arrays({**_OK, "fd": [[1.0, 2.0, 3.0], [1.0, 2.0]], "dt": 0.01}),
+            r"^arrays: 'fd' must be an array of numbers; got a ragged or irregular list",
+        ),
+        (
+            lambda: Episode.from_arrays({**_OK, "u": np.ones(8, dtype=bool), "dt": 0.01}),
+            r"^arrays: 'u' holds booleans; expected numbers$",
+        ),
+        # Row 22: data that is not a mapping.
+        (
+            lambda: Episode.from_arrays(None),  # type: ignore[arg-type]
+            r"^arrays: data must be a mapping of names to arrays \(a dict\); got NoneType$",
+        ),
+        # Rows read in reverse order: the mean step of t is negative.
+        (
+            lambda: Episode.from_arrays({**_OK, "t": _T[::-1].copy()}),
+            r"^arrays: t must increase; its mean step is -0\.01 s",
+        ),
+    ],
+)
+def test_bad_array_values_name_what_is_wrong(build, match: str) -> None:
+    with pytest.raises(EpisodeFormatError, match=match):
+        build()
+
+
+def test_complex_signal_never_silently_loses_its_imaginary_part() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning before the refusal
+        with pytest.raises(EpisodeFormatError, match="is complex"):
+            Episode.from_arrays({**_OK, "u": np.zeros(8, dtype=complex), "dt": 0.01})
+
+
+def test_samples_runs_with_dt_only_are_refused_as_transposed() -> None:
+    # Python API row 20: (samples, runs) = (8192, 6) given with dt only would read as 8192 runs
+    # of 6 samples; the message says they look transposed and how to settle it.
+    sig = {k: np.zeros((8192, 6)) for k in ("ft", "fd", "e", "u", "x")}
+    with pytest.raises(
+        EpisodeFormatError,
+        match=r"^rec\.npz: signals have shape \(8192, 6\), which reads as 8192 runs of 6 "
+        r"samples: they look transposed \(\(samples, runs\)\)\. Give them as \(runs, samples\), "
+        r"or give t \(shape \(6,\)\)",
+    ):
+        Episode.from_arrays({**sig, "dt": 0.01}, source="rec.npz")
+    # Transposed, they are 6 runs of 8192 samples.
+    ep = Episode.from_arrays({k: v.T for k, v in sig.items()} | {"dt": 0.01})
+    assert (ep.n_runs, ep.n_samples) == (6, 8192)
+    # t of 8192 samples against signals of 6: the same hint.
+    with pytest.raises(EpisodeFormatError, match=r"6 samples but t has 8192.*look transposed"):
+        Episode.from_arrays({**sig, "t": 0.01 * np.arange(8192)})
+
+
+def test_more_runs_than_samples_with_t_are_read_as_given() -> None:
+    # With t the shape is settled: 12 runs of 8 samples is (runs, samples), no refusal.
+    sig = {k: np.ones((12, 8)) * np.arange(8) for k in ("ft", "fd", "e", "u", "x")}
+    ep = Episode.from_arrays({**sig, "t": _T})
+    assert (ep.n_runs, ep.n_samples) == (12, 8)
+
+
+def test_none_remnant_is_no_remnant() -> None:
+    assert Episode.from_arrays({**_OK, "dt": 0.01, "n": None}).n is None
 
 
 # ------------------------------------------------------------- what a file must say itself
