@@ -37,6 +37,8 @@ Accepted on purpose:
   with the signal's name (``signal 'u' contains 1 NaN or infinite values``).
 * The delimiter is not guessed: a file with ``;`` is refused with the hint rather than read,
   because the same files usually write decimal commas (``0,01``), which no guess can undo.
+* A CSV cut inside the last number of its last row cannot be told from a complete one (the
+  row has all its fields); it is read. A cut anywhere else leaves a short row and is refused.
 """
 
 from __future__ import annotations
