@@ -19,16 +19,17 @@ demo: $(STAMP)
 	$(VENV)/bin/mlid reproduce --runs 10000 --out mlid-report
 
 # One BLAS thread: the tests' many small QR/lstsq calls run far slower with threads on 2 cores.
-# `make test` is the fast suite (under 3 minutes on 2 cores); tests marked `slow` (RL training,
-# notebooks, Monte Carlo checks with hundreds of runs) run in `make test-slow`; CI runs both.
+# `make test` is the fast suite (about 2 minutes on 2 cores, one pytest-xdist worker per core);
+# tests marked `slow` (RL training and flights, notebooks, fault tests, fresh interpreters) run in
+# `make test-slow`; CI runs both.
 test: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m "not slow"
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n auto -m "not slow"
 
 test-slow: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m slow
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n auto -m slow
 
 test-full: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n auto
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

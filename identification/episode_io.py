@@ -246,7 +246,7 @@ class _Exhausted(Exception):
 
 def _check_mat5_types(path: Path, order: str) -> None:
     """Refuse a MAT-5 file in which scipy.io would read an element of unknown type (above)."""
-    # Why longer than 80 lines: one walker per element kind of the reader, sharing the cursor.
+    # Long function: one walker per element kind of the reader, sharing the cursor.
     with open(path, "rb") as fh:
         whole = fh.read()
     buf = whole

@@ -289,6 +289,7 @@ def test_os_error_inside_is_not_a_user_error(recorded: Path, tmp_path: Path, mon
         main([*argv, "--out", str(tmp_path / "f.json")])
 
 
+@pytest.mark.slow  # a fresh interpreter: make test-slow
 def test_console_shows_the_traceback_of_a_bug(recorded: Path, tmp_path: Path) -> None:
     """``python -m mlid``: a bug exits with status 1 and its traceback, not the one line."""
     code = (

@@ -96,6 +96,7 @@ def test_identify_refuses_bad_file_in_one_line(
     assert not out.exists()
 
 
+@pytest.mark.slow  # three fresh interpreters (about 5 s each): make test-slow
 @pytest.mark.parametrize("name", ["half.npz", "semicolon.csv", "cut.csv"])
 def test_identify_subprocess_exit_2_one_line(
     tmp_path: Path, good: dict[str, bytes], name: str

@@ -70,6 +70,7 @@ def _linearised_agent(agent: Agent) -> tuple[np.ndarray, float]:
 
 
 # --------------------------------------------------------------------- the pilot model
+@pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
 def test_pilot_model_crossover_and_agreement(comparison: PilotComparison) -> None:
     pm = comparison["pilot model"]
     assert pm.status == "ok", (pm.failures, pm.warnings)
@@ -100,6 +101,7 @@ def test_pilot_model_crossover_and_agreement(comparison: PilotComparison) -> Non
 
 
 # ---------------------------------------------------------------------- the RL agent
+@pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
 def test_shipped_agent(comparison: PilotComparison, agent: Agent, agent_runs: Episode) -> None:
     """The shipped agent against its own policy, linearised at zero (noise-free runs)."""
     ag = comparison["agent"]
@@ -157,6 +159,7 @@ def test_a_pilot_that_cannot_be_identified_is_marked_failed(pilot_runs: Episode)
     assert f"- **mixed**: status: failed, reason: {bad.reason}" in result.to_markdown()
 
 
+@pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
 def test_only_project_errors_mark_a_pilot_failed(agent_runs: Episode, monkeypatch) -> None:
     import mlid.compare.identify as identify
 
@@ -177,6 +180,7 @@ def test_only_project_errors_mark_a_pilot_failed(agent_runs: Episode, monkeypatc
         compare_pilots([agent_runs], ["agent"])
 
 
+@pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
 def test_outputs(comparison: PilotComparison, tmp_path: Path) -> None:
     rows = comparison.table()
     assert [r["pilot"] for r in rows] == ["pilot model", "agent"]
