@@ -131,7 +131,8 @@ def resample_episode(
     ------
     InputError
         If the new Nyquist frequency ``pi * rate`` is below ``max_input_omega``, the rate is
-        not a positive number, or the input band is neither given nor in the episode.
+        not a positive number or above the recorded rate (upsampling), or the input band is
+        neither given nor in the episode.
     """
     if not isinstance(episode, Episode):
         raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
@@ -146,6 +147,12 @@ def resample_episode(
         )
     if Fraction(rate * episode.dt).limit_denominator(1000) == 1:
         return episode
+    if rate * episode.dt > 1:
+        raise InputError(
+            f"resampling to {rate:g} Hz is above the recorded rate {1 / episode.dt:g} Hz; "
+            "upsampling adds no information and only moves the ARX model's noise band, so it "
+            "is refused: use a rate at or below the recorded one"
+        )
     sig, dt_new, first = resample_signals(episode.signals(), episode.dt, rate, trim=trim)
     n_new = next(iter(sig.values())).shape[-1]
     t = episode.t[0] + dt_new * np.arange(first, first + n_new)

@@ -7,9 +7,12 @@ import time
 
 import numpy as np
 
-from mlid.cli.common import CliError, out_path
+from mlid.cli.common import CliError, in_path, out_path
 
 __all__ = ["run_simulate"]
+
+#: Agents that ``--agent`` names without a path (shipped in ``agents/data``).
+SHIPPED_AGENT_NAMES: tuple[str, ...] = ("pretrained", "humanlike")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -39,7 +42,13 @@ def run_simulate(args: argparse.Namespace) -> int:
                 "--remnant-ratio and --from-rest apply to the pilot model; an agent flies from "
                 "rest with its own motor noise (if trained with one)"
             )
-        out_path(args.out, (".npz", ".csv", ".mat"))
+        if args.agent not in SHIPPED_AGENT_NAMES:
+            in_path(args.agent, "agent file (--agent)")
+        out = out_path(args.out, (".npz", ".csv", ".mat"))
+        if out.suffix.lower() == ".csv" and args.runs != 1:
+            raise CliError(
+                f"a .csv file holds one run; asked for --runs {args.runs} (use .npz or .mat)"
+            )
         return run_simulate_agent(args)
     from agents.simulation import simulate_pilot_model
     from mlid_env.task import TrackingTask

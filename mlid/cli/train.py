@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.rl import ALGORITHMS, PRETRAINED
-from mlid.cli.common import nonneg_float, positive_int
+from mlid.cli.common import CliError, nonneg_float, out_path, positive_int
 
 __all__ = ["add_agent_arguments", "add_train_arguments", "run_simulate_agent", "run_train"]
 
@@ -117,7 +117,8 @@ def run_train(args: argparse.Namespace) -> int:
         motor_noise_kind=args.motor_noise_kind,
     )
     if args.history < 0:
-        raise ValueError(f"--history must be >= 0; got {args.history}")
+        raise CliError(f"--history must be >= 0; got {args.history}")
+    out_path(args.out, (".zip",))
     result = train_agent(
         args.algo,
         args.timesteps,

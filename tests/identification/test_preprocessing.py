@@ -102,3 +102,11 @@ def test_prepare_episode_refuses_bad_frequencies(noise_free_episode) -> None:
         prepare_episode(noise_free_episode, omega=[-1.0, 4.0])
     with pytest.raises(SignalError, match="the record is too short"):
         resample_signals({"u": np.ones(30)}, 0.01, 10.0)
+
+
+def test_upsampling_is_refused(noise_free_episode) -> None:
+    # 100 Hz recorded: 1000 Hz would only interpolate; the refusal names both rates.
+    with pytest.raises(InputError, match=r"1000 Hz is above the recorded rate 100 Hz"):
+        resample_episode(noise_free_episode, 1000.0)
+    with pytest.raises(InputError, match="upsampling"):
+        arx_identify(noise_free_episode, orders=RECOMMENDED_ORDERS, resample_to=200.0)

@@ -225,14 +225,10 @@ def test_simulate_agent_and_train_commands(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        pytest.param(
-            ["simulate", "--agent", "none.zip", "--out", "a.npz"],
-            "no agent file",
-            marks=pytest.mark.xfail(
-                raises=FileNotFoundError,
-                reason="mlid simulate --agent does not check the agent path yet",
-            ),
-        ),
+        (["simulate", "--agent", "none.zip", "--out", "a.npz"], "no agent file"),
+        (["simulate", "--agent", "pretrained", "--runs", "2", "--out", "a.csv"], "holds one run"),
+        (["train", "--history", "-1", "--out", "a.zip"], "--history must be >= 0"),
+        (["train", "--out", "agent.txt"], "unknown suffix; expected one of .zip"),
         (
             ["simulate", "--agent", "pretrained", "--remnant-ratio", "0.1", "--out", "a.npz"],
             "apply to the pilot model",
