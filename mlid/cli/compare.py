@@ -38,14 +38,14 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NA,NBE,NBX,NKE,NKX",
         help="ARX orders and delays at the ARX rate (default "
         + ",".join(map(str, RECOMMENDED_ORDERS))
-        + ", the seed paper's recipe (Sec. V), for every pilot; 'search' for FPE)",
+        + ", validated for the seed paper's data, for every pilot; 'search' for FPE)",
     )
     parser.add_argument(
         "--arx-rate",
         default=None,
         metavar="HZ",
-        help=f"ARX sample rate [Hz] (default {RECOMMENDED_RATE:g}, the seed paper's recipe "
-        "(Sec. V); 'native' keeps the recorded rate)",
+        help=f"ARX sample rate [Hz] (default {RECOMMENDED_RATE:g}, validated for the seed paper's "
+        "data; 'native' keeps the recorded rate)",
     )
     parser.add_argument("--quiet", action="store_true", help="no summary")
 

@@ -32,7 +32,8 @@ every pilot goes through the same steps (:func:`~mlid.compare.identify.identify_
 
    per response, with the magnitude standard deviations of Eqs. (5), (7) and (16).
 
-The ARX defaults (orders ``(8, 8, 8, 3, 2)`` at 10 Hz) are the seed paper's recipe (Sec. V,
+The ARX defaults (orders ``(8, 8, 8, 3, 2)`` at 10 Hz) are the recipe this project validated
+for the seed paper's data (the paper gives neither orders nor a rate;
 :data:`identification.paper.RECOMMENDED_ORDERS`, :data:`~identification.paper.RECOMMENDED_RATE`),
 applied to every pilot alike.
 
@@ -159,12 +160,12 @@ def compare_pilots(
         ``metadata["pilot"]``, else ``"pilot i"``.
     arx_orders : (na, nb_e, nb_x, nk_e, nk_x) or None
         ARX orders and delays [samples at ``arx_rate``]; ``None`` searches them by FPE per
-        pilot. The seed paper's recipe (Sec. V,
-        :data:`~identification.paper.RECOMMENDED_ORDERS`) by default.
+        pilot. By default the orders validated for the seed paper's data
+        (:data:`~identification.paper.RECOMMENDED_ORDERS`).
     arx_rate : float or None
         Sample rate [Hz] of the ARX identification (anti-aliased and resampled first,
-        Sec. IV.D); ``None`` keeps the recorded rate. The seed paper's recipe (10 Hz,
-        :data:`~identification.paper.RECOMMENDED_RATE`) by default.
+        Sec. IV.D); ``None`` keeps the recorded rate. By default the rate validated for the
+        seed paper's data (10 Hz, :data:`~identification.paper.RECOMMENDED_RATE`).
     Kc : float
         Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit].
     fit_settings : FitSettings, optional

@@ -312,7 +312,7 @@ def test_mlid_compare_help_names_the_papers_recipe(capsys) -> None:
     with pytest.raises(SystemExit):
         parser.parse_args(["--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "8,8,8,3,2, the seed paper's recipe (Sec. V)" in text
-    assert "default 10, the seed paper's recipe (Sec. V)" in text
+    assert "8,8,8,3,2, validated for the seed paper's data" in text
+    assert "default 10, validated for the seed paper's data" in text
     with pytest.raises(SystemExit):
         parser.parse_args(["--out", "x"])  # no files
