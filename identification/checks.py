@@ -67,8 +67,11 @@ def as_signal(
     TypeError
         For values that are not numeric.
     SignalError
-        (or ``error``) For another number of dimensions, too few samples, NaN or infinity.
+        (or ``error``) For complex values, another number of dimensions, too few samples, NaN
+        or infinity.
     """
+    if np.iscomplexobj(value):
+        raise error(f"signal {name!r} is complex; expected real samples")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
