@@ -15,11 +15,50 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
 
-__all__ = ["SignalError", "as_signal", "check_dt", "check_not_constant", "check_same_shape"]
+__all__ = [
+    "SignalError",
+    "as_signal",
+    "check_dt",
+    "check_not_constant",
+    "check_number",
+    "check_same_shape",
+]
 
 
 class SignalError(InputError):
     """A signal or sample time that cannot be identified from (shape, NaN, constant, dt)."""
+
+
+def check_number(name: str, value: Any, *, low: float = -np.inf, strict: bool = False) -> float:
+    """``value`` as a finite float ``>= low`` (``> low`` with ``strict``).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name in messages.
+    value : Any
+        The value as given.
+    low : float
+        The lower bound.
+    strict : bool
+        Whether ``low`` itself is refused.
+
+    Raises
+    ------
+    TypeError
+        For something other than a real number.
+    InputError
+        (a ``ValueError``) For a value that is not finite or below the bound.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number; got {type(value).__name__} {value!r}")
+    value = float(value)
+    bad = (value <= low) if strict else (value < low)
+    if not np.isfinite(value) or bad:
+        relation = ">" if strict else ">="
+        bound = "" if low == -np.inf and not strict else f" and {relation} {low:g}"
+        raise InputError(f"{name} must be finite{bound}; got {value}")
+    return value
 
 
 def check_dt(dt: Any, error: type[Exception] = SignalError) -> float:

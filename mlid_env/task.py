@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from identification.checks import check_number
 from identification.multisine import Multisine
 from identification.pilot_model import KC_DEFAULT
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
@@ -32,15 +33,6 @@ RESET_OPTIONS: dict[str, tuple[type, ...]] = {
     "measurement_time": (int, float),
     "random_phases": (bool,),
 }
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number; got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name} must be finite; got {value}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -103,7 +95,7 @@ class TrackingTask:
                 f"target and disturbance share the frequency indices k={overlap.tolist()}"
             )
         for name in ("dt", "Kc", "run_in", "control_weight", "max_control"):
-            object.__setattr__(self, name, _number(name, getattr(self, name)))
+            object.__setattr__(self, name, check_number(name, getattr(self, name)))
         for name in ("motion_cues", "error_rate", "random_phases"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be True or False; got {getattr(self, name)!r}")
@@ -132,7 +124,7 @@ class TrackingTask:
         tm = (
             period
             if self.measurement_time is None
-            else _number("measurement_time", self.measurement_time)
+            else check_number("measurement_time", self.measurement_time)
         )
         if tm <= 0:
             raise ValueError(f"measurement_time must be > 0 s; got {tm}")

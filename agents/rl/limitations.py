@@ -57,6 +57,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from agents.remnant import remnant_filter
+from identification.checks import check_number
 
 __all__ = [
     "NOISE_KINDS",
@@ -77,37 +78,6 @@ NOISE_KINDS = ("remnant", "white")
 _NOISE_WARMUP = 10.0
 #: Noise samples drawn at once (one ``lfilter`` call per block instead of per step).
 _NOISE_BLOCK = 1024
-
-
-def check_number(name: str, value: Any, *, low: float = -np.inf, strict: bool = False) -> float:
-    """``value`` as a finite float ``>= low`` (``> low`` with ``strict``).
-
-    Parameters
-    ----------
-    name : str
-        The argument's name in messages.
-    value : Any
-        The value as given.
-    low : float
-        The lower bound.
-    strict : bool
-        Whether ``low`` itself is refused.
-
-    Raises
-    ------
-    TypeError
-        For something other than a real number.
-    ValueError
-        For a value that is not finite or below the bound.
-    """
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number; got {type(value).__name__} {value!r}")
-    value = float(value)
-    bad = (value <= low) if strict else (value < low)
-    if not np.isfinite(value) or bad:
-        relation = ">" if strict else ">="
-        raise ValueError(f"{name} must be finite and {relation} {low:g}; got {value}")
-    return value
 
 
 def check_count(name: str, value: Any, low: int) -> int:
