@@ -11,9 +11,6 @@ from mlid.cli.common import CliError, in_path, out_path
 
 __all__ = ["run_simulate"]
 
-#: Agents that ``--agent`` names without a path (shipped in ``agents/data``).
-SHIPPED_AGENT_NAMES: tuple[str, ...] = ("pretrained", "humanlike")
-
 
 def run_simulate(args: argparse.Namespace) -> int:
     """``mlid simulate``: fly the pilot model (or, with ``--agent``, an RL agent).
@@ -42,7 +39,9 @@ def run_simulate(args: argparse.Namespace) -> int:
                 "--remnant-ratio and --from-rest apply to the pilot model; an agent flies from "
                 "rest with its own motor noise (if trained with one)"
             )
-        if args.agent not in SHIPPED_AGENT_NAMES:
+        from agents.rl.agent import SHIPPED_AGENTS
+
+        if args.agent not in SHIPPED_AGENTS:
             in_path(args.agent, "agent file (--agent)")
         out = out_path(args.out, (".npz", ".csv", ".mat"))
         if out.suffix.lower() == ".csv" and args.runs != 1:
