@@ -86,6 +86,7 @@ from identification.fourier_uncertainty import (
 )
 from identification.frf import FrequencyResponseEstimate
 from identification.input_lines import (
+    DYNAMIC_RANGE_DB,
     MIN_CONTRAST_DB,
     InputFrequencies,
     forcing_bins,
@@ -97,6 +98,7 @@ from identification.pilot_model import KC_DEFAULT
 __all__ = [
     "DEFAULT_INTERPOLATION",
     "DEFAULT_NEIGHBOURS",
+    "DYNAMIC_RANGE_DB",
     "INTERPOLATIONS",
     "MIN_CONTRAST_DB",
     "FCUncertainty",
@@ -329,32 +331,41 @@ def _fourier_coefficients(
 def _solve_rows(
     own: tuple[NDArray, NDArray, NDArray],
     other: tuple[NDArray, NDArray, NDArray],
-    omega: NDArray[np.float64],
-) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """Solve ``[u_a; u_b] = [e_a, -x_a; e_b, -x_b] [Hpe; Hpx]`` (Eq. 2) by Eq. (3)."""
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128], NDArray[np.bool_]]:
+    """Solve ``[u_a; u_b] = [e_a, -x_a; e_b, -x_b] [Hpe; Hpx]`` (Eq. 2) by Eq. (3).
+
+    Returns ``Hpe``, ``Hpx`` (NaN where singular) and the mask of singular points.
+    """
     ua, ea, xa = own
     ub, eb, xb = other
     p1, p2 = eb * xa, ea * xb
     det = p1 - p2
     singular = np.abs(det) <= _SINGULAR_RTOL * (np.abs(p1) + np.abs(p2))
-    if np.any(singular):
-        cols = np.flatnonzero(np.any(singular.reshape(-1, omega.size), axis=0))
-        runs = np.flatnonzero(np.any(singular.reshape(-1, omega.size), axis=1))
-        where = "" if singular.ndim == 1 else f" in run(s) {runs[:5].tolist()}"
-        raise SingularEquationsError(
-            f"the FC equations (Eq. 2) are singular at {np.round(omega[cols], 4).tolist()} "
-            f"rad/s{where}: determinant E2~ X1 - E1 X2~ ~ 0 (|det| <= {_SINGULAR_RTOL:g} times "
-            f"its terms); expected e and x to respond independently to ft and fd"
-        )
-    hpe = (ub * xa - ua * xb) / det
-    hpx = (ea * ub - eb * ua) / det
-    return hpe, hpx
+    safe = np.where(singular, 1.0, det)
+    hpe = np.where(singular, np.nan, (ub * xa - ua * xb) / safe)
+    hpx = np.where(singular, np.nan, (ea * ub - eb * ua) / safe)
+    return hpe, hpx, singular
+
+
+def _refuse_all_singular(singular: NDArray[np.bool_], omega: NDArray[np.float64]) -> None:
+    """Raise :class:`SingularEquationsError` when no frequency of any run can be solved."""
+    if not np.all(singular):
+        return
+    raise SingularEquationsError(
+        f"the FC equations (Eq. 2) are singular at {np.round(omega, 4).tolist()} rad/s, "
+        f"every input frequency{'' if singular.ndim == 1 else ' of every run'}: determinant "
+        f"E2~ X1 - E1 X2~ ~ 0 (|det| <= {_SINGULAR_RTOL:g} times its terms); expected e and x "
+        f"to respond independently to ft and fd"
+    )
 
 
 def fc_frequency_response(
     coefficients: FourierCoefficients, *, interpolation: Interpolation = DEFAULT_INTERPOLATION
 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
     r"""``Hpe`` and ``Hpx`` at all input frequencies by Eqs. (1)-(3).
+
+    A frequency at which the equations are singular costs that frequency only: its ``Hpe``
+    and ``Hpx`` are NaN (``fc_identify`` flags it ``"singular"``).
 
     At a disturbance frequency the own row is ``(U1, E1, X1) / Fd1`` and the other row the
     target row ``(U2, E2, X2) / Ft2`` interpolated onto it; at a target frequency the roles
@@ -373,15 +384,23 @@ def fc_frequency_response(
     Returns
     -------
     Hpe, Hpx : ndarray of complex, shape (nf,) or (runs, nf)
-        On ``coefficients.frequencies.omega`` (ascending) [control unit / rad].
+        On ``coefficients.frequencies.omega`` (ascending) [control unit / rad]; NaN where
+        ``|E2~ X1 - E1 X2~|`` is at most 1e-10 of ``|E2~ X1| + |E1 X2~|`` (singular).
 
     Raises
     ------
     SingularEquationsError
-        Where ``|E2~ X1 - E1 X2~|`` is below 1e-10 of ``|E2~ X1| + |E1 X2~|``.
+        Where the equations are singular at every frequency (of every run).
     ForcingFrequencyError
         A forcing coefficient that is zero at one of its own input bins.
     """
+    return _frequency_response(coefficients, interpolation)[:2]
+
+
+def _frequency_response(
+    coefficients: FourierCoefficients, interpolation: Interpolation
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128], NDArray[np.bool_]]:
+    """:func:`fc_frequency_response` and the mask of its singular points."""
     check_interpolation(interpolation)
     c = coefficients
     fr = c.frequencies
@@ -399,14 +418,17 @@ def fc_frequency_response(
     wd, wt = omega[~is_t], omega[is_t]
     t_on_d = tuple(interpolate_coefficients(wt, v, wd, interpolation) for v in rows["t"])
     d_on_t = tuple(interpolate_coefficients(wd, v, wt, interpolation) for v in rows["d"])
-    hpe_d, hpx_d = _solve_rows(rows["d"], t_on_d, wd)
-    hpe_t, hpx_t = _solve_rows(rows["t"], d_on_t, wt)
+    hpe_d, hpx_d, sing_d = _solve_rows(rows["d"], t_on_d)
+    hpe_t, hpx_t, sing_t = _solve_rows(rows["t"], d_on_t)
     shape = c.u.shape
     hpe = np.empty(shape, dtype=complex)
     hpx = np.empty(shape, dtype=complex)
+    singular = np.empty(shape, dtype=bool)
     hpe[..., ~is_t], hpe[..., is_t] = hpe_d, hpe_t
     hpx[..., ~is_t], hpx[..., is_t] = hpx_d, hpx_t
-    return hpe, hpx
+    singular[..., ~is_t], singular[..., is_t] = sing_d, sing_t
+    _refuse_all_singular(singular, omega)
+    return hpe, hpx, singular
 
 
 # ------------------------------------------------------------------------------ public entry
@@ -432,8 +454,14 @@ def fc_identify(
     Kc: float = KC_DEFAULT,
     magnitude_variance: Literal["paper", "circular"] = "paper",
     min_contrast_db: float = MIN_CONTRAST_DB,
+    dynamic_range_db: float = DYNAMIC_RANGE_DB,
 ) -> FrequencyResponseEstimate:
     """Identify ``Hpe`` and ``Hpx`` with Fourier coefficients (Sec. III).
+
+    A frequency at which Eq. (3) is singular costs that frequency only (NaN estimate, std
+    and bias, flag ``"singular"``); points of low SNR are flagged ``"low_snr"`` and their
+    phase spread is the bounded circular one, NaN below an SNR of 1
+    (:func:`~identification.fourier_uncertainty.fc_uncertainty`, Eqs. 4-11).
 
     Parameters
     ----------
@@ -456,21 +484,25 @@ def fc_identify(
         Gain of the controlled element ``Hc = Kc / s^2`` (Eqs. 6, 7, 10).
     magnitude_variance : {"paper", "circular"}
         Reading of Eqs. (5), (7), see :func:`fc_uncertainty`.
-    min_contrast_db : float
-        Line contrast for detecting the forcing frequencies, see :func:`input_frequencies`.
+    min_contrast_db, dynamic_range_db : float
+        Line contrast above the floor and dynamic range below the strongest line for
+        detecting the forcing frequencies [dB], see :func:`input_frequencies`.
 
     Returns
     -------
     FrequencyResponseEstimate
         ``method="fc"``, ``omega`` the 24 (or however many) input frequencies ascending,
         ``Hpe``, ``Hpx`` [control unit / rad], ``std_mag_*`` [control unit / rad],
-        ``std_phase_*`` [deg], ``bias_*`` (Eqs. 4, 6) and ``settings``.
+        ``std_phase_*`` [deg], ``bias_*`` (Eqs. 4, 6), ``settings`` (with the detection's
+        levels under ``"detection"``) and ``flags`` ``"singular"``, ``"low_snr"`` of the
+        shape of ``Hpe``.
 
     Raises
     ------
     FourierIdentificationError
-        Its subclasses for bad signals, forcing frequencies, leakage, sampling and singular
-        equations (see :func:`input_frequencies`, :func:`fc_frequency_response`).
+        Its subclasses for bad signals, forcing frequencies, leakage, sampling and equations
+        singular at every frequency (see :func:`input_frequencies`,
+        :func:`fc_frequency_response`).
 
     Examples
     --------
@@ -492,6 +524,7 @@ def fc_identify(
         target_k=target_k,
         disturbance_k=disturbance_k,
         min_contrast_db=min_contrast_db,
+        dynamic_range_db=dynamic_range_db,
     )
     if interpolation != "nearest":
         for name, k in (("target", freqs.target_k), ("disturbance", freqs.disturbance_k)):
@@ -504,7 +537,7 @@ def fc_identify(
     coefs = _fourier_coefficients(
         {s: getattr(episode, s) for s in ("ft", "fd", "e", "u", "x")}, freqs, neighbours, "auto"
     )
-    hpe, hpx = fc_frequency_response(coefs, interpolation=interpolation)
+    hpe, hpx, singular = _frequency_response(coefs, interpolation)
     snr = signal_to_noise(coefs, hpe, hpx, Kc=Kc, interpolation=interpolation)
     unc = fc_uncertainty(
         hpe, hpx, snr, Kc=Kc, epsilon=epsilon, magnitude_variance=magnitude_variance
@@ -518,6 +551,7 @@ def fc_identify(
         "Kc": float(Kc),
         "magnitude_variance": magnitude_variance,
         "min_contrast_db": float(min_contrast_db),
+        "dynamic_range_db": float(dynamic_range_db),
         **freqs.to_dict(),
     }
     return FrequencyResponseEstimate(
@@ -532,4 +566,5 @@ def fc_identify(
         bias_Hpx=unc.bias_Hpx,
         method="fc",
         settings=settings,
+        flags={"singular": singular, "low_snr": unc.low_snr},
     )

@@ -3,8 +3,10 @@ r"""Signal-to-noise ratios, bias and variance of FC estimates (seed paper Sec. I
 * :func:`signal_to_noise` -- the ratios ``r1``, ``r2`` from the control signal's power at the
   non-excited bins next to every input frequency, Eq. (10);
 * :func:`noise_expectations` -- the noise terms ``E1``, ``E2`` of Eqs. (8), (9);
-* :func:`fc_uncertainty` -- bias (Eqs. 4, 6), variance (Eqs. 5, 7) and phase variance
-  (Eq. 11).
+* :func:`fc_uncertainty` -- bias (Eqs. 4, 6), variance (Eqs. 5, 7), the phase spread
+  (Eq. 11, in circular statistics) and the ``low_snr`` flag;
+* :func:`phase_std` -- the circular standard deviation of the phase of a complex Gaussian
+  estimate.
 
 The signal-to-noise ratios are interpolated linearly in ``omega`` with constant extrapolation
 (``numpy.interp``; ``"nearest"`` for ``interpolation="nearest"``), so they stay positive.
@@ -69,7 +71,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import exp1, expi
+from scipy.special import exp1, expi, ive
 
 from identification.fourier_errors import FourierIdentificationError
 from identification.fourier_interpolation import (
@@ -88,11 +90,17 @@ __all__ = [
     "SignalToNoise",
     "fc_uncertainty",
     "noise_expectations",
+    "phase_std",
     "signal_to_noise",
 ]
 
 # Beyond this argument e^{-x} Ei(x) is evaluated by its asymptotic series.
 _ASYMPTOTIC_X = 40.0
+# Beyond this SNR of an estimate, -2 ln R is evaluated by its asymptotic series (phase_std).
+_ASYMPTOTIC_K = 1e4
+#: Below this SNR (of the disturbance, r1, or of an estimate, |H|^2 / (2 std_mag^2)) a point
+#: is flagged ``low_snr`` and its phase standard deviation is NaN.
+LOW_SNR = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,9 +177,28 @@ def signal_to_noise(
     w_td = interpolation_weights(wt, wd, method, extrapolate=False)
     r1 = np.empty_like(s_n)
     r2 = np.empty_like(s_n)
-    r1[..., ~is_t], r1[..., is_t] = r_d, r_d @ w_dt.T
-    r2[..., is_t], r2[..., ~is_t] = r_t, r_t @ w_td.T
+    r1[..., ~is_t], r1[..., is_t] = r_d, _fill_nan(wd, r_d, method) @ w_dt.T
+    r2[..., is_t], r2[..., ~is_t] = r_t, _fill_nan(wt, r_t, method) @ w_td.T
     return SignalToNoise(omega=omega, noise_power=s_n, r1=r1, r2=r2)
+
+
+def _fill_nan(w: NDArray[np.float64], r: NDArray[np.float64], method: str) -> NDArray[np.float64]:
+    """``r`` with NaN points (singular frequencies) filled from the others of their run.
+
+    A singular frequency has no estimate and so no SNR of its own (NaN); the other set's
+    frequencies next to it take theirs from the remaining points.
+    """
+    bad = np.isnan(r)
+    if not bad.any():
+        return r
+    out = np.array(r, dtype=float, copy=True)
+    rows = out.reshape(-1, w.size)
+    for i in np.flatnonzero(np.any(bad.reshape(-1, w.size), axis=1)):
+        ok = ~np.isnan(rows[i])
+        if ok.any():
+            wt = interpolation_weights(w[ok], w[~ok], method, extrapolate=False)
+            rows[i, ~ok] = wt @ rows[i, ok]
+    return out
 
 
 # ------------------------------------------------------------------ Eqs. (8)-(9): E1 and E2
@@ -278,9 +305,68 @@ def noise_expectations(
 
 
 # -------------------------------------------------------------- Eqs. (4)-(7), (11): statistics
+def phase_std(H: ArrayLike, std_mag: ArrayLike) -> NDArray[np.float64]:
+    r"""Circular standard deviation [deg] of the phase of a complex Gaussian estimate.
+
+    The estimate is ``H + n`` with ``n`` circular complex Gaussian whose magnitude spread is
+    ``std_mag`` (each of its real and imaginary parts has that standard deviation, so
+    ``E|n|^2 = 2 std_mag^2``). With the estimate's SNR :math:`k = |H|^2 / (2\,\sigma^2)`
+    the phase (Rice's distribution) has the mean resultant length
+
+    .. math::
+
+       R = |E\{e^{j \angle(H + n)}\}| = \frac{\sqrt{\pi k}}{2}\, e^{-k/2}
+           \big[I_0(k/2) + I_1(k/2)\big],
+
+    and its circular standard deviation :math:`\sqrt{-2 \ln R}`; for large ``k`` it tends to
+    :math:`1/\sqrt{2k} = \sigma/|H|`, the linearised Eq. (11). It is finite for every
+    ``k > 0`` and at most 47.4 deg for ``k >= 1``; below ``k = 1`` (:data:`LOW_SNR`) the
+    phase is close to uniform and the value is NaN. Beyond ``k = 1e4`` the series
+    :math:`-2 \ln R = (1 + 1/(2k) + 7/(12 k^2)) / (2k)` is used (relative error below
+    1e-12 there; the closed form loses digits to ``1 - R``).
+
+    Parameters
+    ----------
+    H : array_like of complex
+        The responses (the estimates stand in for them, as in Eq. 11).
+    std_mag : array_like
+        Standard deviation of ``|H|`` (same unit as ``H``), e.g. from Eqs. (5), (7).
+
+    Returns
+    -------
+    ndarray
+        Phase standard deviation [deg]; NaN where ``k < 1`` or an input is NaN, 0 where
+        ``std_mag = 0``.
+
+    Examples
+    --------
+    >>> float(phase_std(1.0, 1 / np.sqrt(2)).round(2))  # k = 1
+    47.39
+    >>> float(phase_std(1.0, 1e-3).round(6))  # sigma / |H| rad
+    0.057296
+    """
+    h = np.abs(np.asarray(H, dtype=complex))
+    sigma = np.asarray(std_mag, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = h**2 / (2.0 * sigma**2)
+    k, sigma = np.broadcast_arrays(k, sigma)
+    out = np.full(k.shape, np.nan)
+    exact = (k >= LOW_SNR) & (k <= _ASYMPTOTIC_K)
+    ke = k[exact]
+    r = np.sqrt(np.pi * ke) / 2.0 * (ive(0, ke / 2.0) + ive(1, ke / 2.0))
+    out[exact] = np.sqrt(-2.0 * np.log(np.minimum(r, 1.0)))
+    big = k > _ASYMPTOTIC_K
+    kb = k[big]
+    out[big] = np.sqrt((1.0 + 1.0 / (2.0 * kb) + 7.0 / (12.0 * kb**2)) / (2.0 * kb))
+    return np.degrees(out)
+
+
 @dataclass(frozen=True, eq=False)
 class FCUncertainty:
     """Analytic bias and variance of the FC estimates (Eqs. 4-7, 11).
+
+    Every array has the shape of the estimates; NaN where the estimate is NaN (a singular
+    frequency).
 
     Attributes
     ----------
@@ -294,7 +380,13 @@ class FCUncertainty:
         Standard deviation of ``|Hpe|``, ``|Hpx|`` [control unit / rad]: ``sqrt(var)`` for
         ``magnitude_variance="paper"``, ``sqrt(var / 2)`` for ``"circular"``.
     std_phase_Hpe, std_phase_Hpx : ndarray
-        Standard deviation of the phase [deg], Eq. (11): ``(180/pi) std_mag / |H|``.
+        Standard deviation of the phase [deg], Eq. (11) in circular statistics
+        (:func:`phase_std`): ``(180/pi) std_mag / |H|`` at high SNR, bounded (at most
+        47.4 deg), NaN where the estimate's SNR ``|H|^2 / (2 std_mag^2)`` is below 1.
+    low_snr : ndarray of bool
+        True where ``r1 < 1`` (Eq. 10; the estimator has heavy tails there, Eq. 9 exists
+        only through its epsilon cut) or where either estimate's SNR
+        ``|H|^2 / (2 std_mag^2)`` is below 1 (its phase is then near uniform).
     """
 
     E1: NDArray[np.float64]
@@ -307,6 +399,16 @@ class FCUncertainty:
     std_mag_Hpx: NDArray[np.float64]
     std_phase_Hpe: NDArray[np.float64]
     std_phase_Hpx: NDArray[np.float64]
+    low_snr: NDArray[np.bool_]
+
+
+def _expectations(r1: NDArray[np.float64], epsilon: float) -> tuple[NDArray, NDArray]:
+    """:func:`noise_expectations` where ``r1`` is known, NaN where it is NaN (singular)."""
+    known = ~np.isnan(r1)
+    e1 = np.full(r1.shape, np.nan)
+    e2 = np.full(r1.shape, np.nan)
+    e1[known], e2[known] = noise_expectations(r1[known], epsilon)
+    return e1, e2
 
 
 def fc_uncertainty(
@@ -318,7 +420,7 @@ def fc_uncertainty(
     epsilon: float = 0.01,
     magnitude_variance: Literal["paper", "circular"] = "paper",
 ) -> FCUncertainty:
-    r"""Bias (Eqs. 4, 6), variance (Eqs. 5, 7) and phase variance (Eq. 11) of FC estimates.
+    r"""Bias (Eqs. 4, 6), variance (Eqs. 5, 7), phase spread (Eq. 11) and low-SNR flags.
 
     With ``E1``, ``E2`` of :func:`noise_expectations` at ``snr.r1`` and ``G = Hpe`` (for
     ``Hpe``) or ``G = Hpx + 1/Hc`` (for ``Hpx``):
@@ -328,12 +430,26 @@ def fc_uncertainty(
        \mathrm{Bias}(\hat H) &= -G\,E1 \qquad \text{Eqs. (4), (6)} \\
        \mathrm{Var} &= |G|^2 (E2 - E1^2) + \frac{1}{\tilde r_2}(1 - 2 E1 + E2)
            \qquad \text{Eqs. (5), (7)} \\
-       \mathrm{Var}(\angle \hat H) &\approx \Big(\frac{180}{\pi}\Big)^2
-           \frac{\mathrm{Var}(|\hat H|)}{|\hat H|^2} \qquad \text{Eq. (11)}
+       \sigma_{\angle \hat H} &= \frac{180}{\pi} \sqrt{-2 \ln R(k)}, \quad
+           k = \frac{|\hat H|^2}{2\,\sigma_{|\hat H|}^2} \qquad \text{Eq. (11), circular}
+
+    Eq. (11) as printed, :math:`\sigma_{\angle} = \sigma_{|H|} / |H|` [rad], is the
+    linearisation of the last line for large ``k``; it grows without bound where the
+    estimate is no larger than its spread (hundreds of degrees), whereas the phase of a
+    complex Gaussian estimate has a bounded spread. The circular standard deviation of that
+    phase (:func:`phase_std`, mean resultant length ``R`` of Rice's distribution) is
+    reported instead, which equals Eq. (11) to first order in ``1/k``, is at most 47.4 deg
+    for ``k >= 1``, and NaN below ``k = 1``.
+
+    **Flag** ``low_snr``: ``r1 < 1`` (Eq. 10), or ``k < 1`` for ``Hpe`` or ``Hpx`` (with
+    the ``std_mag`` of the reading chosen). At ``r1 < 1`` the estimator has heavy tails and
+    Eqs. (5), (7) rest on the epsilon cut of Eq. (9) alone; at ``k < 1`` the estimate is no
+    larger than its own spread.
 
     At target frequencies the same expressions are used with the interpolated ``r~1`` and the
     measured ``r2`` (derivation in the module docstring). The estimates ``Hpe``, ``Hpx``
-    stand in for the true responses, as in the paper.
+    stand in for the true responses, as in the paper. Where an estimate is NaN (a singular
+    frequency) every statistic is NaN and the point is not flagged ``low_snr``.
 
     Parameters
     ----------
@@ -355,10 +471,14 @@ def fc_uncertainty(
         )
     hpe = np.asarray(Hpe, dtype=complex)
     hpx = np.asarray(Hpx, dtype=complex)
-    e1, e2 = noise_expectations(snr.r1, epsilon)
+    singular = np.isnan(hpe) | np.isnan(hpx)
+    r1 = np.where(singular, np.nan, snr.r1)
+    e1, e2 = _expectations(r1, epsilon)
     spread = np.maximum(e2 - e1**2, 0.0)
-    with np.errstate(divide="ignore"):
-        inv_r2 = np.where(snr.r2 > 0, 1.0 / np.maximum(snr.r2, np.finfo(float).tiny), np.inf)
+    r2 = np.where(singular, np.nan, snr.r2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_r2 = np.where(r2 > 0, 1.0 / np.maximum(r2, np.finfo(float).tiny), np.inf)
+    inv_r2[np.isnan(r2)] = np.nan
     target_term = inv_r2 * (1.0 - 2.0 * e1 + e2)
     g_px = hpx + 1.0 / hc_frf(snr.omega, Kc)
     var_pe = np.abs(hpe) ** 2 * spread + target_term
@@ -366,10 +486,11 @@ def fc_uncertainty(
     share = 1.0 if magnitude_variance == "paper" else 0.5
     std_pe = np.sqrt(share * var_pe)
     std_px = np.sqrt(share * var_px)
-    deg = 180.0 / np.pi
     with np.errstate(divide="ignore", invalid="ignore"):
-        ph_pe = deg * std_pe / np.abs(hpe)
-        ph_px = deg * std_px / np.abs(hpx)
+        k_low = (np.abs(hpe) ** 2 < 2 * LOW_SNR * std_pe**2) | (
+            np.abs(hpx) ** 2 < 2 * LOW_SNR * std_px**2
+        )
+    low = ~singular & ((r1 < LOW_SNR) | k_low)
     return FCUncertainty(
         E1=e1,
         E2=e2,
@@ -379,6 +500,7 @@ def fc_uncertainty(
         var_Hpx=var_px,
         std_mag_Hpe=std_pe,
         std_mag_Hpx=std_px,
-        std_phase_Hpe=ph_pe,
-        std_phase_Hpx=ph_px,
+        std_phase_Hpe=phase_std(hpe, std_pe),
+        std_phase_Hpx=phase_std(hpx, std_px),
+        low_snr=low,
     )

@@ -1,7 +1,10 @@
 """Result object shared by the identification methods: :class:`FrequencyResponseEstimate`.
 
 Its file is strict JSON (:mod:`identification.jsonio`): complex arrays as ``{"re": [...],
-"im": [...]}``, NaN and infinity as ``null``, read back as NaN.
+"im": [...]}``, NaN and infinity as ``null``, read back as NaN, and the per-frequency flags
+as arrays of ``true``/``false``. :meth:`FrequencyResponseEstimate.to_arrays` gives the same
+content as name -> array (for ``numpy.savez``), :meth:`~FrequencyResponseEstimate.from_arrays`
+reads it back.
 """
 
 from __future__ import annotations
@@ -95,6 +98,28 @@ def _from_complex_json(d: Any, name: str) -> NDArray[np.complex128]:
     return _floats(d["re"], f"{name}.re") + 1j * _floats(d["im"], f"{name}.im")
 
 
+def _flags_from_json(d: Any) -> dict[str, NDArray[np.bool_]]:
+    if not isinstance(d, dict):
+        raise EstimateFormatError(f"flags must be an object of name -> booleans; got {d!r:.80}")
+    out = {}
+    for name, v in d.items():
+        arr = np.asarray(v, dtype=object)
+        if not all(isinstance(b, bool) for b in arr.ravel()):
+            raise EstimateFormatError(f"flags.{name} must be an array of booleans; got {v!r:.80}")
+        out[name] = arr.astype(bool)
+    return out
+
+
+_OPTIONAL = (
+    "std_mag_Hpe",
+    "std_mag_Hpx",
+    "std_phase_Hpe",
+    "std_phase_Hpx",
+    "bias_Hpe",
+    "bias_Hpx",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class FrequencyResponseEstimate:
     """Estimates of the pilot's error and state responses ``Hpe`` and ``Hpx``.
@@ -118,6 +143,11 @@ class FrequencyResponseEstimate:
         ``"fc"``, ``"arx"``, ... .
     settings : dict
         The settings used (JSON-serialisable), e.g. the ARX orders and delays.
+    flags : dict of str to ndarray of bool
+        Per-frequency flags, each of the shape of ``Hpe`` (``(nf,)`` or ``(runs, nf)``), True
+        where the named condition holds; a method documents its own. FC: ``"singular"``
+        (Eq. 3's determinant vanishes: NaN estimate, std and bias there) and ``"low_snr"``
+        (:func:`identification.fourier_uncertainty.fc_uncertainty`). Empty by default.
     """
 
     omega: NDArray[np.float64]
@@ -131,6 +161,7 @@ class FrequencyResponseEstimate:
     bias_Hpx: NDArray[np.complex128] | None = None
     method: str = ""
     settings: dict[str, Any] = field(default_factory=dict)
+    flags: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         omega = np.asarray(self.omega, dtype=float)
@@ -155,6 +186,21 @@ class FrequencyResponseEstimate:
                         f"{name} has {v.shape[-1]} frequencies; omega has {omega.size}"
                     )
                 object.__setattr__(self, name, v)
+        object.__setattr__(self, "flags", self._checked_flags(self.flags))
+
+    def _checked_flags(self, flags: Any) -> dict[str, NDArray[np.bool_]]:
+        if not isinstance(flags, dict):
+            raise ValueError(f"flags must be a dict of name -> bool array; got {flags!r:.80}")
+        out = {}
+        for name, v in flags.items():
+            arr = np.asarray(v)
+            if not isinstance(name, str) or arr.dtype != bool or arr.shape != self.Hpe.shape:
+                raise ValueError(
+                    f"flag {name!r} must be a bool array of the shape of Hpe {self.Hpe.shape}; "
+                    f"got {arr.dtype} of shape {arr.shape}"
+                )
+            out[name] = arr
+        return out
 
     @property
     def n_runs(self) -> int | None:
@@ -185,7 +231,11 @@ class FrequencyResponseEstimate:
             v = getattr(self, name)
             vals[name] = None if v is None else (v[i] if v.ndim > 1 else v)
         return FrequencyResponseEstimate(
-            omega=self.omega, method=self.method, settings=self.settings, **vals
+            omega=self.omega,
+            method=self.method,
+            settings=self.settings,
+            flags={name: f[i] for name, f in self.flags.items()},
+            **vals,
         )
 
     def to_frd(self, which: str = "Hpe") -> Any:
@@ -215,6 +265,8 @@ class FrequencyResponseEstimate:
             "std_phase_deg": {"Hpe": self.std_phase_Hpe, "Hpx": self.std_phase_Hpx},
             "settings": self.settings,
         }
+        if self.flags:
+            d["flags"] = {name: f.tolist() for name, f in self.flags.items()}
         if self.bias_Hpe is not None and self.bias_Hpx is not None:
             d["bias"] = {"Hpe": self.bias_Hpe, "Hpx": self.bias_Hpx}
         return to_jsonable(d)
@@ -228,7 +280,7 @@ class FrequencyResponseEstimate:
         d : dict
             The parsed RESULT.json: ``method``, ``omega`` [rad/s], ``Hpe``, ``Hpx``
             [control unit / rad] required; ``std_mag``, ``std_phase_deg`` [deg], ``bias``,
-            ``settings`` optional.
+            ``settings``, ``flags`` (name -> nested lists of booleans) optional.
 
         Raises
         ------
@@ -263,6 +315,55 @@ class FrequencyResponseEstimate:
             bias_Hpx=_from_complex_json(bias["Hpx"], "bias.Hpx") if "Hpx" in bias else None,
             method=str(d["method"]),
             settings=dict(d.get("settings") or {}),
+            flags=_flags_from_json(d.get("flags") or {}),
+        )
+
+    # ------------------------------------------------------------------ arrays (.npz)
+    def to_arrays(self) -> dict[str, NDArray]:
+        """The estimate as name -> array, for ``numpy.savez`` (inverse :meth:`from_arrays`).
+
+        Keys: ``omega``, ``Hpe``, ``Hpx``, each present ``std_mag_*``, ``std_phase_*``,
+        ``bias_*``, ``flag_<name>`` for each flag, ``method`` and ``settings`` (its JSON text)
+        as 0-d string arrays.
+        """
+        out: dict[str, NDArray] = {"omega": self.omega, "Hpe": self.Hpe, "Hpx": self.Hpx}
+        for name in _OPTIONAL:
+            v = getattr(self, name)
+            if v is not None:
+                out[name] = v
+        for name, f in self.flags.items():
+            out["flag_" + name] = f
+        out["method"] = np.array(self.method)
+        out["settings"] = np.array(dumps(to_jsonable(self.settings)))
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: Any) -> FrequencyResponseEstimate:
+        """Inverse of :meth:`to_arrays` (a dict, or an ``NpzFile`` from ``numpy.load``).
+
+        Raises
+        ------
+        EstimateFormatError
+            If ``omega``, ``Hpe`` or ``Hpx`` is missing or the settings are not JSON.
+        """
+        keys = set(arrays.keys())
+        missing = {"omega", "Hpe", "Hpx"} - keys
+        if missing:
+            raise EstimateFormatError(
+                f"estimate arrays lack {sorted(missing)}; found {sorted(keys)}"
+            )
+        try:
+            settings = json.loads(str(arrays["settings"])) if "settings" in keys else {}
+        except json.JSONDecodeError as exc:
+            raise EstimateFormatError(f"estimate settings are not JSON: {exc}") from exc
+        return cls(
+            omega=arrays["omega"],
+            Hpe=arrays["Hpe"],
+            Hpx=arrays["Hpx"],
+            method=str(arrays["method"]) if "method" in keys else "",
+            settings=settings,
+            flags={k[5:]: np.asarray(arrays[k]) for k in keys if k.startswith("flag_")},
+            **{name: arrays[name] for name in _OPTIONAL if name in keys},
         )
 
     def save_json(self, path: str | Path) -> Path:

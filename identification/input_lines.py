@@ -13,13 +13,30 @@ period fixes them), and checks what the method needs of the window:
 * target and disturbance do not share a bin, and given bins are exactly the recorded lines --
   :class:`~identification.fourier_errors.ForcingFrequencyError`.
 
-A line is a bin whose power stands ``min_contrast_db`` (30 dB) above the median power of the
-spectrum: lines are sparse, so the median is the noise (or rounding) floor between them.
+Line detection
+--------------
+A bin is a forcing line when its power ``|F_k|^2`` passes two tests:
+
+1. it stands ``min_contrast_db`` (30 dB) above the **floor**, the median power of the bins
+   that can carry the recording's noise. A signal recorded periodically over ``P`` periods
+   (rounded to 10 digits, quantised by a DAC) carries its rounding error on the multiples of
+   ``P`` only, the other bins at the double-precision zero: the floor is the median over the
+   multiples of ``P = gcd`` of the bins above that zero (``P = 1`` for any noise that is not
+   periodic), held at least 250 dB below the strongest bin;
+2. it lies within ``dynamic_range_db`` (60 dB) of the strongest line: designed forcing
+   functions span some 20-35 dB (the paper's Table 2: 32 dB), while rounding, quantisation
+   spurs and intermodulation lie far below.
+
+A bin found in both ``ft`` and ``fd`` goes to the signal in which it is comparable to that
+signal's own lines, when in the other it lies ``overlap_margin_db`` (20 dB) below that
+other signal's weakest line (a spur); where it is comparable to the lines of both, the
+forcing functions really overlap and are refused. The levels used are kept in
+:attr:`InputFrequencies.detection` (and so in every FC result's settings).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -30,10 +47,22 @@ from identification.fourier_errors import ForcingFrequencyError, LeakageError, S
 from identification.jsonio import to_jsonable
 from identification.multisine import Multisine
 
-__all__ = ["MIN_CONTRAST_DB", "InputFrequencies", "forcing_bins", "input_frequencies"]
+__all__ = [
+    "DYNAMIC_RANGE_DB",
+    "MIN_CONTRAST_DB",
+    "OVERLAP_MARGIN_DB",
+    "InputFrequencies",
+    "LineDetection",
+    "forcing_bins",
+    "input_frequencies",
+]
 
-#: A forcing line stands at least this far above the median of the spectrum [dB of power].
+#: A forcing line stands at least this far above the floor of the spectrum [dB of power].
 MIN_CONTRAST_DB = 30.0
+#: A forcing line lies at most this far below the strongest line of its signal [dB of power].
+DYNAMIC_RANGE_DB = 60.0
+#: A bin of both signals is a spur of one if there it is this far below its weakest line [dB].
+OVERLAP_MARGIN_DB = 20.0
 
 # Below this power relative to the strongest line a bin counts as numerically zero [dB].
 _FLOOR_DB = -250.0
@@ -42,6 +71,74 @@ _LEAKAGE_RATIO = 30.0
 # Leakage weaker than this relative to the strongest line is ignored [dB]: it is at the rounding
 # floor of double precision (about -290 dB for 8192 samples) or far below any remnant.
 _LEAKAGE_IGNORED_DB = -120.0
+
+
+@dataclass(frozen=True, eq=False)
+class LineDetection:
+    """How the lines of one forcing function were told from the rest of its spectrum.
+
+    Powers are ``|F_k|^2`` of the run-averaged, mean-removed signal in the DFT-sum scaling of
+    :func:`numpy.fft.rfft` [signal unit^2] (a sine of amplitude ``A`` on bin ``k`` has
+    ``A^2 N^2 / 4``).
+
+    Attributes
+    ----------
+    name : str
+        ``"ft"`` or ``"fd"``.
+    floor : float
+        The floor: median power of the bins that carry the recording's noise (module
+        docstring) [signal unit^2].
+    strongest : float
+        Power of the strongest bin [signal unit^2].
+    threshold : float
+        The level a line exceeds: ``max(floor 10^(min_contrast_db/10),
+        strongest 10^(-dynamic_range_db/10))`` [signal unit^2].
+    min_contrast_db, dynamic_range_db : float
+        The two criteria [dB].
+    period_multiple : int
+        ``P``: the floor was taken over the bins ``P, 2P, ...`` (the periods of the recorded
+        signal in the window, where its rounding error is periodic; 1 otherwise).
+    k : ndarray of int
+        The lines taken (after the overlap assignment).
+    contrast_db : ndarray
+        Power of each line in ``k`` above ``floor`` [dB].
+    reassigned : ndarray of int
+        Bins detected here too but assigned to the other forcing function, where they lie
+        ``overlap_margin_db`` below this signal's weakest line (spurs).
+    """
+
+    name: str
+    floor: float
+    strongest: float
+    threshold: float
+    min_contrast_db: float
+    dynamic_range_db: float
+    period_multiple: int
+    k: NDArray[np.int64]
+    contrast_db: NDArray[np.float64]
+    reassigned: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form: levels [signal unit^2] and in dB relative to the floor."""
+        return to_jsonable(
+            {
+                "floor": self.floor,
+                "strongest": self.strongest,
+                "threshold": self.threshold,
+                "strongest_db": _db(self.strongest / self.floor),
+                "threshold_db": _db(self.threshold / self.floor),
+                "min_contrast_db": self.min_contrast_db,
+                "dynamic_range_db": self.dynamic_range_db,
+                "period_multiple": self.period_multiple,
+                "k": self.k,
+                "contrast_db": self.contrast_db,
+                "reassigned": self.reassigned,
+            }
+        )
+
+
+def _db(ratio: float) -> float:
+    return float(10 * np.log10(ratio))
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,12 +153,16 @@ class InputFrequencies:
         Window length ``N`` [samples].
     dt : float
         Sample time [s].
+    detection : dict of str to LineDetection
+        How the lines of ``"ft"`` and ``"fd"`` were found (levels, contrasts); empty when
+        built directly. Not part of equality: two objects are equal when their bins are.
     """
 
     disturbance_k: NDArray[np.int64]
     target_k: NDArray[np.int64]
     n_samples: int
     dt: float
+    detection: dict[str, LineDetection] = field(default_factory=dict)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, InputFrequencies):
@@ -118,6 +219,7 @@ class InputFrequencies:
                 "dt": self.dt,
                 "omega_disturbance": self.omega_disturbance,
                 "omega_target": self.omega_target,
+                "detection": {name: d.to_dict() for name, d in self.detection.items()},
             }
         )
 
@@ -172,14 +274,53 @@ def _line_spectrum(f: NDArray[np.float64]) -> NDArray[np.float64]:
     return power
 
 
-def _floor(power: NDArray[np.float64]) -> float:
-    """Level of the spectrum between the lines: the median power of the bins above DC.
+@dataclass(frozen=True)
+class _Levels:
+    """Floor, strongest bin and detection threshold of one spectrum [signal unit^2]."""
 
-    Lines are sparse, so the median is the rounding or noise floor; it is held at least
-    ``_FLOOR_DB`` below the strongest bin so that exact signals have a finite contrast.
+    floor: float
+    strongest: float
+    threshold: float
+    period_multiple: int
+
+
+def _levels(power: NDArray[np.float64], min_contrast_db: float, dynamic_range_db: float) -> _Levels:
+    """The floor and the detection threshold of a line spectrum (module docstring).
+
+    The floor is the median power over the bins ``P, 2P, ...``, ``P`` the greatest common
+    divisor of the bins above the double-precision zero (``_FLOOR_DB`` below the strongest
+    bin): a signal periodic in ``P`` sub-windows (a two-period window of a rounded or
+    quantised recording) has its rounding error on those bins only, the others at the zero,
+    whose median would be no floor at all. The floor is held at least at that zero, so exact
+    signals have a finite contrast.
     """
     body = power[1:]
-    return float(max(np.median(body), body.max() * 10 ** (_FLOOR_DB / 10)))
+    strongest = float(body.max())
+    zero = strongest * 10 ** (_FLOOR_DB / 10)
+    alive = np.flatnonzero(body > zero) + 1
+    period = int(np.gcd.reduce(alive)) if alive.size else 1
+    floor = float(max(np.median(power[period::period]), zero))
+    threshold = max(
+        floor * 10 ** (min_contrast_db / 10), strongest * 10 ** (-dynamic_range_db / 10)
+    )
+    return _Levels(floor, strongest, threshold, period)
+
+
+def _detection(
+    name: str, power: NDArray[np.float64], lv: _Levels, k: NDArray[np.int64], settings: tuple
+) -> LineDetection:
+    """The :class:`LineDetection` record of lines ``k`` found with levels ``lv``."""
+    return LineDetection(
+        name=name,
+        floor=lv.floor,
+        strongest=lv.strongest,
+        threshold=lv.threshold,
+        min_contrast_db=float(settings[0]),
+        dynamic_range_db=float(settings[1]),
+        period_multiple=lv.period_multiple,
+        k=k,
+        contrast_db=10 * np.log10(power[k] / lv.floor),
+    )
 
 
 def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64]) -> str | None:
@@ -235,21 +376,30 @@ def _check_leakage(
         )
 
 
+def _check_settings(min_contrast_db: float, dynamic_range_db: float) -> tuple[float, float]:
+    for label, v in (("min_contrast_db", min_contrast_db), ("dynamic_range_db", dynamic_range_db)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v!r}")
+        if not (np.isfinite(v) and v > 0):
+            raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v}")
+    return float(min_contrast_db), float(dynamic_range_db)
+
+
 def _detect_lines(
-    name: str, f: NDArray[np.float64], dt: float, min_contrast_db: float
-) -> NDArray[np.int64]:
-    """Bins of the spectral lines of the forcing function ``f`` (samples,)."""
+    name: str, f: NDArray[np.float64], dt: float, settings: tuple[float, float]
+) -> LineDetection:
+    """The spectral lines of the forcing function ``f`` (samples,)."""
     n = f.size
     check_not_constant(name, f)
     power = _line_spectrum(f)
-    lines = np.flatnonzero(power > _floor(power) * 10 ** (min_contrast_db / 10))
-    if lines.size == 0:
+    lv = _levels(power, *settings)
+    lines = np.flatnonzero(power > lv.threshold)
+    if lv.strongest <= lv.floor * 10 ** (settings[0] / 10):
         raise ForcingFrequencyError(
             f"no detectable forcing frequencies in {name}: expected a multisine whose lines "
-            f"stand at least min_contrast_db = {min_contrast_db} dB above the median spectrum; "
-            f"the strongest bin is only "
-            f"{10 * np.log10(power.max() / _floor(power)):.1f} dB above it. Give the bins "
-            f"explicitly or lower min_contrast_db"
+            f"stand at least min_contrast_db = {settings[0]:g} dB above the floor (median "
+            f"spectrum); the strongest bin is only {_db(lv.strongest / lv.floor):.1f} dB above "
+            f"it. Give the bins explicitly or lower min_contrast_db"
         )
     _check_leakage(name, power, lines, n, dt)
     if n % 2 == 0 and lines[-1] == n // 2:
@@ -258,7 +408,7 @@ def _detect_lines(
             f"(dt = {dt} s) is too slow for its highest frequency; expected all lines below "
             f"pi/dt"
         )
-    return lines.astype(np.int64)
+    return _detection(name, power, lv, lines.astype(np.int64), settings)
 
 
 def _check_given_bins(
@@ -266,19 +416,20 @@ def _check_given_bins(
     f: NDArray[np.float64],
     k: NDArray[np.int64],
     dt: float,
-    min_contrast_db: float,
-) -> None:
+    settings: tuple[float, float],
+) -> LineDetection:
     """Check that ``f`` has its lines exactly at the given bins ``k``."""
     check_not_constant(name, f)
     power = _line_spectrum(f)
-    level = _floor(power) * 10 ** (min_contrast_db / 10)
-    missing = k[power[k] <= level]
+    lv = _levels(power, *settings)
+    missing = k[power[k] <= lv.threshold]
     if missing.size:
         raise ForcingFrequencyError(
             f"{name} has no forcing line at the given bin(s) {missing.tolist()}: expected at "
-            f"least {min_contrast_db} dB above the median spectrum at every given bin"
+            f"every given bin a line at least {settings[0]:g} dB above the floor (median "
+            f"spectrum) and within {settings[1]:g} dB of the strongest line"
         )
-    lines = np.flatnonzero(power > level)
+    lines = np.flatnonzero(power > lv.threshold)
     _check_leakage(name, power, lines, f.size, dt)
     extra = np.setdiff1d(lines, k)
     if extra.size:
@@ -286,6 +437,33 @@ def _check_given_bins(
             f"{name} has forcing lines at bin(s) {extra[:10].tolist()} that are not among the "
             f"given bins {k.tolist()}; expected the given bins to list every line"
         )
+    return _detection(name, power, lv, k, settings)
+
+
+def _given_bins(name: str, given: ArrayLike | Multisine, n: int, dt: float) -> NDArray[np.int64]:
+    """Bins given as a sequence or a :class:`Multisine`, checked."""
+    if isinstance(given, Multisine):
+        return forcing_bins(given, n, dt)
+    k_float = np.atleast_1d(np.asarray(given, dtype=float))
+    if (
+        k_float.ndim != 1
+        or k_float.size == 0
+        or np.any(k_float != np.round(k_float))
+        or np.any(k_float < 1)
+    ):
+        raise ForcingFrequencyError(
+            f"{name} bins must be a non-empty 1-D sequence of positive integers; got {given!r}"
+        )
+    k = np.sort(k_float.astype(np.int64))
+    if np.unique(k).size != k.size:
+        raise ForcingFrequencyError(f"{name} bins must be distinct; got {k.tolist()}")
+    if k.max() >= n / 2:
+        w = k.max() * 2 * np.pi / (n * dt)
+        raise SamplingError(
+            f"sampling too slow: {name} bin {int(k.max())} ({w:.4g} rad/s) is at or above "
+            f"the Nyquist bin N/2 = {n / 2:g} (pi/dt = {np.pi / dt:.4g} rad/s)"
+        )
+    return k
 
 
 def _resolve_bins(
@@ -293,35 +471,51 @@ def _resolve_bins(
     given: ArrayLike | Multisine | None,
     f: NDArray[np.float64],
     dt: float,
-    min_contrast_db: float,
-) -> NDArray[np.int64]:
-    n = f.size
+    settings: tuple[float, float],
+) -> LineDetection:
     if given is None:
-        return _detect_lines(name, f, dt, min_contrast_db)
-    if isinstance(given, Multisine):
-        k = forcing_bins(given, n, dt)
-    else:
-        k_float = np.atleast_1d(np.asarray(given, dtype=float))
-        if (
-            k_float.ndim != 1
-            or k_float.size == 0
-            or np.any(k_float != np.round(k_float))
-            or np.any(k_float < 1)
-        ):
-            raise ForcingFrequencyError(
-                f"{name} bins must be a non-empty 1-D sequence of positive integers; got {given!r}"
-            )
-        k = np.sort(k_float.astype(np.int64))
-        if np.unique(k).size != k.size:
-            raise ForcingFrequencyError(f"{name} bins must be distinct; got {k.tolist()}")
-        if k.max() >= n / 2:
-            w = k.max() * 2 * np.pi / (n * dt)
-            raise SamplingError(
-                f"sampling too slow: {name} bin {int(k.max())} ({w:.4g} rad/s) is at or above "
-                f"the Nyquist bin N/2 = {n / 2:g} (pi/dt = {np.pi / dt:.4g} rad/s)"
-            )
-    _check_given_bins(name, f, k, dt, min_contrast_db)
-    return k
+        return _detect_lines(name, f, dt, settings)
+    k = _given_bins(name, given, f.size, dt)
+    return _check_given_bins(name, f, k, dt, settings)
+
+
+def _relative_db(d: LineDetection, shared: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Power of the ``shared`` bins relative to the weakest other line of ``d`` [dB]."""
+    contrast = dict(zip(d.k.tolist(), d.contrast_db.tolist(), strict=True))
+    own = [c for k, c in contrast.items() if k not in set(shared.tolist())]
+    ref = min(own) if own else max(contrast.values())
+    return np.array([contrast[k] - ref for k in shared.tolist()])
+
+
+def _assign_shared(
+    det: dict[str, LineDetection], given: dict[str, bool], n: int, dt: float, margin: float
+) -> dict[str, LineDetection]:
+    """Give each bin detected in both signals to the one where it is a line, or refuse."""
+    shared = np.intersect1d(det["ft"].k, det["fd"].k)
+    if shared.size == 0:
+        return det
+    rel = {name: _relative_db(d, shared) for name, d in det.items()}
+    spur = {name: r < -margin for name, r in rel.items()}
+    real = ~(spur["ft"] ^ spur["fd"]) | (spur["ft"] & given["ft"]) | (spur["fd"] & given["fd"])
+    if np.any(real):
+        b = shared[real]
+        w = b * 2 * np.pi / (n * dt)
+        levels = ", ".join(
+            f"{int(k)}: ft {rt:+.0f} dB, fd {rd:+.0f} dB"
+            for k, rt, rd in zip(b, rel["ft"][real], rel["fd"][real], strict=True)
+        )
+        raise ForcingFrequencyError(
+            f"target and disturbance forcing functions overlap at bin(s) {b.tolist()} "
+            f"({np.round(w, 4).tolist()} rad/s); FC needs distinct frequencies for ft and fd. "
+            f"Relative to each signal's weakest other line ({levels}): a shared bin is taken "
+            f"as a spur of the signal in which it lies more than {margin:g} dB below that line"
+        )
+    out = {}
+    for name, d in det.items():
+        drop = shared[spur[name]]
+        keep = ~np.isin(d.k, drop)
+        out[name] = replace(d, k=d.k[keep], contrast_db=d.contrast_db[keep], reassigned=drop)
+    return out
 
 
 def input_frequencies(
@@ -332,12 +526,15 @@ def input_frequencies(
     target_k: ArrayLike | Multisine | None = None,
     disturbance_k: ArrayLike | Multisine | None = None,
     min_contrast_db: float = MIN_CONTRAST_DB,
+    dynamic_range_db: float = DYNAMIC_RANGE_DB,
+    overlap_margin_db: float = OVERLAP_MARGIN_DB,
 ) -> InputFrequencies:
     """Input frequencies of the target and disturbance forcing functions in the window.
 
     Each set is detected from the recorded signal (spectral lines of its run average) unless
     given, as DFT bins of the window or as a :class:`Multisine`; given bins are checked against
-    the recorded signal.
+    the recorded signal. The rule is the module docstring's; what it found, with the levels
+    it used, is in the result's :attr:`~InputFrequencies.detection`.
 
     Parameters
     ----------
@@ -348,9 +545,15 @@ def input_frequencies(
     target_k, disturbance_k : array_like of int or Multisine, optional
         Explicit DFT bins (or definitions) of ``ft`` and ``fd``.
     min_contrast_db : float
-        A bin is a forcing line if its power is this far [dB] above the median power of the
-        spectrum (the floor between the lines). Exactly periodic double-precision signals
-        have their lines some 250 dB above the floor; white noise reaches about 11 dB.
+        A line's power stands at least this far [dB] above the floor (the median power of the
+        bins that carry the recording's noise). Exactly periodic double-precision signals
+        have their lines some 250 dB above it; white noise reaches about 11 dB.
+    dynamic_range_db : float
+        A line lies at most this far [dB] below the strongest line of its signal, which keeps
+        rounding, quantisation and intermodulation spurs out.
+    overlap_margin_db : float
+        A bin detected in both signals is a spur of the one in which it lies more than this
+        [dB] below that signal's weakest other line, and is assigned to the other signal.
 
     Returns
     -------
@@ -362,23 +565,22 @@ def input_frequencies(
         Non-finite, constant or mismatched signals.
     ForcingFrequencyError
         No detectable lines, given bins without a line, or target and disturbance sharing a
-        bin.
+        bin at which both carry power comparable to their other lines.
     LeakageError
         Power spread around the lines: the window is not an integer number of periods.
     SamplingError
         A line at or above the Nyquist frequency.
     """
     dt = check_dt(dt)
+    settings = _check_settings(min_contrast_db, dynamic_range_db)
+    margin = _check_settings(overlap_margin_db, 1.0)[0]
     arrays = {"ft": as_signal("ft", ft), "fd": as_signal("fd", fd)}
     shape = check_same_shape(arrays)
     avg = {name: (a if a.ndim == 1 else a.mean(axis=0)) for name, a in arrays.items()}
-    kt = _resolve_bins("ft", target_k, avg["ft"], dt, min_contrast_db)
-    kd = _resolve_bins("fd", disturbance_k, avg["fd"], dt, min_contrast_db)
-    shared = np.intersect1d(kt, kd)
-    if shared.size:
-        w = shared * 2 * np.pi / (shape[-1] * dt)
-        raise ForcingFrequencyError(
-            f"target and disturbance forcing functions overlap at bin(s) {shared.tolist()} "
-            f"({np.round(w, 4).tolist()} rad/s); FC needs distinct frequencies for ft and fd"
-        )
-    return InputFrequencies(disturbance_k=kd, target_k=kt, n_samples=int(shape[-1]), dt=dt)
+    given = {"ft": target_k, "fd": disturbance_k}
+    det = {name: _resolve_bins(name, given[name], avg[name], dt, settings) for name in avg}
+    n = int(shape[-1])
+    det = _assign_shared(det, {k: v is not None for k, v in given.items()}, n, dt, margin)
+    return InputFrequencies(
+        disturbance_k=det["fd"].k, target_k=det["ft"].k, n_samples=n, dt=dt, detection=det
+    )
