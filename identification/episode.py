@@ -16,7 +16,8 @@ name     meaning                                                 unit
 ``n``    remnant (only when known, i.e. simulated)               control unit
 =======  ======================================================  =============
 
-Several runs stack as arrays of shape ``(runs, samples)``; ``t`` is ``(samples,)``. Signals
+Several runs stack as arrays of shape ``(runs, samples)``; ``t`` is ``(samples,)``; the forcing
+functions ``ft``, ``fd`` may be given once, ``(samples,)``, for all runs. Signals
 are real numbers: complex, boolean or text arrays, ragged lists and objects that are not
 numbers are refused, naming the signal (a complex signal is not silently cut to its real
 part).
@@ -29,9 +30,16 @@ docstring says what each reader refuses and why):
   ``target_phase`` (optional) and ``target_period`` [s] (same for ``disturbance_``), and the
   provenance as the JSON text ``metadata_json``. A file that defines a forcing function must
   give its period: there is no default (a recording's period is its own).
-* ``.mat`` -- MATLAB file with the same variable names (``scipy.io``).
+* ``.mat`` -- MATLAB file with the same variable names (``scipy.io``); runs may be columns,
+  ``(samples, runs)``, when ``t`` tells the samples (see :meth:`Episode.from_arrays`).
 * ``.csv`` -- one run, header ``t,ft,fd,e,u,x[,n]``, delimiter ``,``, ``#`` comment lines
   skipped; ``dt`` from the ``t`` column.
+
+In every format other column names can be mapped (``Episode.load(path, columns={"ft": "ref",
+"x": "y"})``), upper-case names are read when unambiguous, and ``e`` may be left out: it is
+computed as ``ft - x`` and ``metadata["derived"]`` says so. ``x`` cannot be left out (deriving
+it needs a model of the plant). What was read under another name, transposed or derived is
+stated in ``metadata`` (``"columns"``, ``"transposed"``, ``"derived"``).
 """
 
 from __future__ import annotations
@@ -46,11 +54,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import as_signal, check_dt, check_same_shape
-from identification.episode_io import EpisodeFormatError, read_arrays, write_arrays
+from identification.episode_io import EpisodeFormatError, read_named_arrays, write_arrays
 from identification.jsonio import dumps
 from identification.multisine import Multisine
 
-__all__ = ["SIGNALS", "Episode", "EpisodeFormatError"]
+__all__ = ["LAYOUTS", "SIGNALS", "Episode", "EpisodeFormatError"]
 
 #: Signals every episode has, in file-column order.
 SIGNALS: tuple[str, ...] = ("ft", "fd", "e", "u", "x")
@@ -97,6 +105,26 @@ def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
     return as_signal(name, _as_float(name, value), min_samples=2, error=EpisodeFormatError)
 
 
+#: The signals a recording may give once, shared by every run: the forcing functions.
+_SHARED: tuple[str, ...] = ("ft", "fd")
+
+#: How 2-D signals are laid out: decided from ``t`` ("auto") or given.
+LAYOUTS: tuple[str, ...] = ("auto", "runs-samples", "samples-runs")
+
+
+def _broadcast(name: str, arr: NDArray[np.float64], shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """A forcing function of shape ``(samples,)`` or ``(1, samples)`` over ``shape``'s runs."""
+    if arr.shape == shape:
+        return arr
+    if len(shape) == 2 and arr.shape in ((shape[1],), (1, shape[1])):
+        return np.broadcast_to(arr.reshape(-1), shape)  # one recording shared by every run
+    shared = f" or ({shape[1]},) shared by every run" if len(shape) == 2 else ""
+    raise EpisodeFormatError(
+        f"signals must all have the same shape: {name!r} has shape {arr.shape}, but e, u, x "
+        f"have {shape}; expected {shape}{shared}"
+    )
+
+
 def _dt(value: Any) -> float:
     """The sample time [s] given as a number or a one-element array, checked positive finite."""
     if value is None or isinstance(value, (bool, np.bool_, str, bytes)):
@@ -116,7 +144,10 @@ class Episode:
     t : ndarray, shape (samples,)
         Time [s], uniformly spaced by ``dt``.
     ft, fd, e, u, x : ndarray, shape (samples,) or (runs, samples)
-        Signals of Fig. 1 (see the module table for units).
+        Signals of Fig. 1 (see the module table for units). ``ft`` and ``fd`` may be
+        ``(samples,)`` while ``e``, ``u``, ``x`` are ``(runs, samples)``: forcing functions
+        shared by every run, as experiments record them; they are broadcast over the runs
+        (a read-only view, no copy).
     dt : float
         Sample time [s].
     n : ndarray or None
@@ -151,7 +182,11 @@ class Episode:
             )
         names = (*SIGNALS, "n") if self.n is not None else SIGNALS
         arrays = {name: _signal(name, getattr(self, name)) for name in names}
-        shape = check_same_shape(arrays, error=EpisodeFormatError)
+        shape = check_same_shape(
+            {k: v for k, v in arrays.items() if k not in _SHARED}, error=EpisodeFormatError
+        )
+        for name in _SHARED:
+            arrays[name] = _broadcast(name, arrays[name], shape)
         if shape[-1] != t.size:
             transposed = len(shape) == 2 and shape[0] == t.size
             raise EpisodeFormatError(
@@ -310,16 +345,31 @@ class Episode:
                 arrays[f"{name}_phase"] = ms.phase
                 arrays[f"{name}_period"] = np.float64(ms.period)
         arrays["metadata_json"] = np.array(dumps(self.metadata, indent=None))
+        arrays["layout"] = np.array("runs-samples")  # settles square (runs == samples) sets
         return arrays
 
     @classmethod
-    def load(cls, path: str | Path) -> Episode:
-        """Read an episode written by :meth:`save`, ``mlid simulate`` or by hand.
+    def load(
+        cls,
+        path: str | Path,
+        *,
+        columns: Mapping[str, str] | None = None,
+        layout: str = "auto",
+    ) -> Episode:
+        """Read an episode written by :meth:`save`, ``mlid simulate``, a lab or by hand.
 
         Parameters
         ----------
         path : str or Path
             A ``.npz``, ``.mat`` or ``.csv`` file in the formats of the module docstring.
+        columns : mapping of str to str, optional
+            The file's name of each canonical name that it names otherwise, e.g.
+            ``{"ft": "ref", "fd": "dis", "u": "inp", "x": "y"}``; names not mapped are found
+            as they are or, if only one column matches, ignoring case
+            (:mod:`identification.episode_io`, "Column names"). Columns read under another
+            name are listed in ``metadata["columns"]``.
+        layout : {"auto", "runs-samples", "samples-runs"}
+            How 2-D signals are laid out (see :meth:`from_arrays`).
 
         Returns
         -------
@@ -331,16 +381,19 @@ class Episode:
             If ``path`` does not exist.
         EpisodeFormatError
             For an unknown suffix, a file that is empty, truncated, corrupt or of another
-            format than its suffix (:mod:`identification.episode_io`), a missing signal or
-            inconsistent arrays, a forcing-function definition without its period, or
-            metadata that are not JSON text of an object; the message names the file and the
-            key (or the line, in a CSV file).
+            format than its suffix (:mod:`identification.episode_io`), a column mapping that
+            does not fit the file, a missing signal or inconsistent arrays, a forcing-function
+            definition without its period, or metadata that are not JSON text of an object;
+            the message names the file and the key (or the line, in a CSV file).
         """
-        data = read_arrays(path, ("t", *SIGNALS), ("n",))
-        return cls.from_arrays(data, source=str(path))
+        read = read_named_arrays(path, ("t", *_REQUIRED), ("e", "n"), columns=columns)
+        notes = {"columns": read.renamed} if read.renamed else {}
+        return cls._checked(read.arrays, str(path), layout, notes)
 
     @classmethod
-    def from_arrays(cls, data: Mapping[str, Any], source: str = "arrays") -> Episode:
+    def from_arrays(
+        cls, data: Mapping[str, Any], source: str = "arrays", *, layout: str = "auto"
+    ) -> Episode:
         """Build an episode from a mapping of arrays named as in the file formats.
 
         Parameters
@@ -348,9 +401,14 @@ class Episode:
         data : mapping of str to array_like
             Arrays by the names of the module docstring. ``t`` [s] may be missing if ``dt``
             [s] is given (then ``t = dt * arange(samples)``) and ``dt`` may be missing if
-            ``t`` is given. ``n`` may be missing or None.
+            ``t`` is given. ``n`` may be missing or None. ``e`` may be missing or None: it is
+            then computed as ``ft - x`` (its definition, Fig. 1) and ``metadata["derived"]``
+            says so. ``ft`` and ``fd`` may be ``(samples,)`` when the other signals are
+            ``(runs, samples)``: one recording shared by every run.
         source : str
             What the arrays came from (a file name), for messages.
+        layout : {"auto", "runs-samples", "samples-runs"}
+            How 2-D signals are laid out; see Notes.
 
         Returns
         -------
@@ -359,44 +417,67 @@ class Episode:
         Raises
         ------
         EpisodeFormatError
-            For missing or non-numeric signals, no timing, signals of shape ``(a, b)`` with
-            ``a > b`` and no ``t`` (they look transposed; see below), a forcing-function
-            definition without its period, or unreadable ``metadata_json``; the message
-            names ``source`` and the key.
+            For missing or non-numeric signals (``x`` cannot be derived: that needs a model of
+            the plant), no timing, 2-D signals whose layout cannot be told (see Notes), a
+            forcing-function definition without its period, or unreadable
+            ``metadata_json``; the message names ``source`` and the key.
 
         Notes
         -----
-        Two-dimensional signals are ``(runs, samples)``. Without ``t`` the shape alone
-        decides, and a recording of more runs than samples is far likelier to be a
-        ``(samples, runs)`` array (8192 samples of 6 runs read as 8192 runs of 6 samples) than
-        a real one, so it is refused with that hint. Giving ``t`` settles it (its length is
-        the number of samples), so a Monte Carlo set of 10,000 runs of 8192 samples with its
-        ``t`` is read as it is.
+        Two-dimensional signals are ``(runs, samples)`` (numpy's layout) or ``(samples,
+        runs)`` (MATLAB's columns). With ``layout="auto"`` the length of ``t`` decides: the
+        axis of that length is the samples; signals of ``(samples, runs)`` are transposed and
+        ``metadata["transposed"]`` says so. Square signals (as many runs as samples) cannot be
+        told apart and are refused, unless ``layout`` is given (a file that
+        :meth:`save` wrote states its ``layout``). Without ``t`` the shape alone decides, and
+        a recording of more runs than samples is far likelier to be a ``(samples, runs)``
+        array (8192 samples of 6 runs read as 8192 runs of 6 samples) than a real one, so it
+        is refused with that hint.
         """
+        return cls._checked(data, source, layout, {})
+
+    @classmethod
+    def _checked(
+        cls, data: Mapping[str, Any], source: str, layout: str, notes: dict[str, Any]
+    ) -> Episode:
+        """:meth:`from_arrays` with ``notes`` merged into the metadata."""
         if not isinstance(data, Mapping):
             raise EpisodeFormatError(
                 f"{source}: data must be a mapping of names to arrays (a dict); "
                 f"got {type(data).__name__}"
             )
-        missing = [s for s in SIGNALS if s not in data]
+        missing = [s for s in _REQUIRED if s not in data]
         if missing:
+            why = (
+                " (x cannot be derived: that needs a model of the plant; e may be left out, "
+                "it is then computed as ft - x)"
+                if "x" in missing
+                else ""
+            )
             raise EpisodeFormatError(
                 f"{source} lacks the signal(s) {missing}; expected {list(SIGNALS)} "
-                f"(and t or dt); found {sorted(map(str, data))}"
+                f"(and t or dt){why}; found {sorted(map(str, data))}"
             )
         try:
-            return cls._from_arrays(data, source)
+            return cls._from_arrays(data, source, layout, notes)
         except EpisodeFormatError as exc:
             if str(exc).startswith(source):
                 raise
             raise EpisodeFormatError(f"{source}: {exc}") from exc
 
     @classmethod
-    def _from_arrays(cls, data: Mapping[str, Any], source: str) -> Episode:
-        arrays = {s: _as_float(s, data[s]) for s in SIGNALS}
-        n = _as_float("n", data["n"]) if data.get("n") is not None else None
-        if "t" in data:
-            t = _signal("t", _as_float("t", data["t"]).ravel())  # MATLAB columns are (N, 1)
+    def _from_arrays(
+        cls, data: Mapping[str, Any], source: str, layout: str, notes: dict[str, Any]
+    ) -> Episode:
+        arrays = {s: _as_float(s, data[s]) for s in _REQUIRED}
+        if data.get("e") is not None:
+            arrays["e"] = _as_float("e", data["e"])
+        if data.get("n") is not None:
+            arrays["n"] = _as_float("n", data["n"])
+        t = _signal("t", _as_float("t", data["t"]).ravel()) if "t" in data else None
+        notes = dict(notes)
+        arrays = _oriented(arrays, t, _layout(data, layout), notes)
+        if t is not None:
             if "dt" in data:
                 dt = _dt(data["dt"])
             else:
@@ -407,23 +488,91 @@ class Episode:
                     )
         elif "dt" in data:
             dt = _dt(data["dt"])
-            shape = _signal("u", arrays["u"]).shape
-            if len(shape) == 2 and shape[0] > shape[1]:
-                raise EpisodeFormatError(
-                    f"signals have shape {shape}, which reads as {shape[0]} runs of {shape[1]} "
-                    f"samples: they look transposed ((samples, runs)). Give them as (runs, "
-                    f"samples), or give t (shape ({shape[1]},)) to confirm the shape"
-                )
             # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.
-            t = dt * np.arange(shape[-1])
+            t = dt * np.arange(_signal("u", arrays["u"]).shape[-1])
         else:
             raise EpisodeFormatError(f"{source} has neither t nor dt; one is needed for timing")
+        if "e" not in arrays:
+            arrays["e"] = _error_signal(_signal("ft", arrays["ft"]), _signal("x", arrays["x"]))
+            notes["derived"] = {"e": "ft - x"}
         target = _read_multisine(data, "target", source)
         disturbance = _read_multisine(data, "disturbance", source)
         metadata = _read_metadata(data, source)
+        for key, value in notes.items():
+            old = metadata.get(key)
+            metadata[key] = {**old, **value} if isinstance(old, dict) else value
         return cls(
-            t=t, dt=dt, n=n, target=target, disturbance=disturbance, metadata=metadata, **arrays
+            t=t,
+            dt=dt,
+            target=target,
+            disturbance=disturbance,
+            metadata=metadata,
+            **arrays,
         )
+
+
+#: The signals a file or mapping must hold (``e`` follows from ``ft - x`` when absent).
+_REQUIRED: tuple[str, ...] = ("ft", "fd", "u", "x")
+
+
+def _error_signal(ft: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The tracking error ``e = ft - x`` (Fig. 1) of a recording that did not store it."""
+    if ft.shape != x.shape and ft.shape != x.shape[-1:]:
+        raise EpisodeFormatError(
+            f"e is not in the data and cannot be computed as ft - x: ft has shape {ft.shape} "
+            f"and x {x.shape}; expected ft of {x.shape} or {x.shape[-1:]}"
+        )
+    return ft - x
+
+
+def _layout(data: Mapping[str, Any], layout: str) -> str:
+    """The layout asked for, or the one a file written by :meth:`Episode.save` states."""
+    if layout not in LAYOUTS:
+        raise EpisodeFormatError(f"layout must be one of {', '.join(LAYOUTS)}; got {layout!r}")
+    if layout == "auto" and "layout" in data:
+        stated = str(np.asarray(data["layout"]).reshape(-1)[0]) if np.size(data["layout"]) else ""
+        if stated not in LAYOUTS[1:]:
+            raise EpisodeFormatError(
+                f"'layout' must be one of {', '.join(LAYOUTS[1:])}; got {stated!r}"
+            )
+        return stated
+    return layout
+
+
+def _oriented(
+    arrays: dict[str, NDArray[np.float64]],
+    t: NDArray[np.float64] | None,
+    layout: str,
+    notes: dict[str, Any],
+) -> dict[str, NDArray[np.float64]]:
+    """``arrays`` with 2-D signals as ``(runs, samples)``; a transposition goes into ``notes``."""
+    shape = _signal("u", arrays["u"]).shape
+    if len(shape) != 2:
+        return arrays
+    a, b = shape
+    if layout == "auto":
+        if t is None:
+            if a > b:
+                raise EpisodeFormatError(
+                    f"signals have shape {shape}, which reads as {a} runs of {b} samples: "
+                    "they look transposed ((samples, runs)). Give them as (runs, samples), "
+                    f"or give t (shape ({b},)) to confirm the shape, or layout='samples-runs'"
+                )
+            layout = "runs-samples" if a < b else ""
+        elif a == t.size and b == t.size:
+            layout = ""
+        else:
+            layout = "samples-runs" if a == t.size else "runs-samples"
+        if not layout:
+            raise EpisodeFormatError(
+                f"signals have shape {shape} and there are {a} samples: rows could be runs or "
+                "samples; give layout='runs-samples' or 'samples-runs' (mlid: record another "
+                "number of runs)"
+            )
+    if layout == "runs-samples":
+        return arrays
+    notes["transposed"] = f"signals stored as (samples, runs) {shape}, read as (runs, samples)"
+    return {k: v.T if v.ndim == 2 else v for k, v in arrays.items()}
 
 
 def _numeric(data: Mapping[str, Any], key: str, source: str) -> NDArray[np.float64]:

@@ -17,6 +17,23 @@ Formats (chosen by suffix)
   row of numbers per sample. Blank lines and lines whose first character is ``#`` are comments
   and skipped, before the header as well as between rows.
 
+Column names
+------------
+The arrays are found by the canonical names above (``t``, ``dt``, ``ft``, ``fd``, ``e``, ``u``,
+``x``, ``n``) in every format, in this order of rules:
+
+1. ``columns``, a mapping canonical name -> the file's name (``{"ft": "ref", "x": "y"}``,
+   ``--columns ft=ref,x=y`` on the command line), names a file column for a canonical name.
+   A canonical name it does not know, a mapped column the file lacks, or two canonical names
+   mapped to one column are refused, naming the file and the columns found.
+2. A canonical name not mapped is the file's column of exactly that name (unless that column
+   is mapped to another canonical name: then it is taken).
+3. Failing that, the one column whose name equals it ignoring case (``FT`` for ``ft``): a lab's
+   export often writes upper case, and a single such column is not ambiguous. Two such columns
+   (``Ft`` and ``FT``) are refused with the hint to name one with ``columns``. Every column
+   read under another name than its canonical one is reported
+   (:attr:`NamedArrays.renamed`, and the episode's ``metadata["columns"]``).
+
 What is refused, and what is accepted on purpose
 ------------------------------------------------
 Refused, each with the file's name and the reason: an empty (0-byte) file; a ``.npz`` that is
@@ -29,10 +46,10 @@ empty or not a number (line and column named).
 
 Accepted on purpose:
 
-* CSV columns other than ``t,ft,fd,e,u,x,n`` are ignored (as unknown arrays of a ``.npz``
-  are): a lab's export may carry extra channels, and reading only what is used keeps a text
-  column from failing the file. Names are case-sensitive; ``T`` is not ``t`` (there is no
-  column mapping: rename the columns).
+* CSV columns other than ``t,ft,fd,e,u,x,n`` (or the columns mapped to them) are ignored (as
+  unknown arrays of a ``.npz`` are): a lab's export may carry extra channels, and reading only
+  what is used keeps a text column from failing the file. Upper-case names are read by rule 3
+  above.
 * A CSV cell ``nan`` or ``inf`` is read as the number it spells; the episode then refuses it
   with the signal's name (``signal 'u' contains 1 NaN or infinite values``).
 * The delimiter is not guessed: a file with ``;`` is refused with the hint rather than read,
@@ -50,6 +67,7 @@ import zipfile
 import zlib
 from collections import Counter
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +76,20 @@ import numpy as np
 from identification.atomic import atomic_path
 from identification.errors import InputError
 
-__all__ = ["SUFFIXES", "EpisodeFormatError", "check_suffix", "read_arrays", "write_arrays"]
+__all__ = [
+    "CANONICAL",
+    "SUFFIXES",
+    "EpisodeFormatError",
+    "NamedArrays",
+    "check_suffix",
+    "read_arrays",
+    "read_named_arrays",
+    "resolve_columns",
+    "write_arrays",
+]
+
+#: The canonical array names a column mapping may name (the episode's vocabulary).
+CANONICAL: tuple[str, ...] = ("t", "dt", "ft", "fd", "e", "u", "x", "n")
 
 #: Episode file suffixes, lower case with the dot.
 SUFFIXES: tuple[str, ...] = (".npz", ".csv", ".mat")
@@ -114,45 +145,193 @@ def check_suffix(path: Path) -> str:
 
 
 # ---------------------------------------------------------------------------- reading
-def read_arrays(
-    path: str | Path, columns: Sequence[str], optional: Sequence[str] = ()
-) -> dict[str, Any]:
-    """The arrays stored in the episode file ``path``, by name.
+@dataclass(frozen=True)
+class NamedArrays:
+    """The arrays of an episode file under their canonical names.
+
+    Attributes
+    ----------
+    arrays : dict of str to Any
+        Arrays by canonical name (see the module's "Column names"); other arrays of a
+        ``.npz`` or ``.mat`` file keep their names.
+    renamed : dict of str to str
+        Canonical name -> the file's column, for every array read under another name (by
+        the mapping or ignoring case); empty when every name was the canonical one.
+    """
+
+    arrays: dict[str, Any]
+    renamed: dict[str, str] = field(default_factory=dict)
+
+
+def resolve_columns(
+    source: str,
+    found: Sequence[str],
+    wanted: Sequence[str],
+    columns: Mapping[str, str] | None = None,
+) -> dict[str, str]:
+    """The file column of each canonical name in ``wanted`` (rules of the module docstring).
+
+    Parameters
+    ----------
+    source : str
+        The file (for messages).
+    found : sequence of str
+        The column (or variable) names in the file.
+    wanted : sequence of str
+        Canonical names to look for; those not found are left out of the result.
+    columns : mapping of str to str, optional
+        Canonical name -> the file's column name.
+
+    Returns
+    -------
+    dict of str to str
+        Canonical name -> file column, for every name found.
+
+    Raises
+    ------
+    EpisodeFormatError
+        For an unknown canonical name or a non-text column name in ``columns``, a mapped
+        column not in the file, two canonical names mapped to one column, or two columns
+        equal to a canonical name ignoring case; the message names ``source`` and ``found``.
+    """
+    columns = _checked_mapping(source, columns)
+    shown = ", ".join(map(repr, found))
+    taken = {}
+    for canon, col in columns.items():
+        if col not in found:
+            near = [f for f in found if f.lower() == col.lower()]
+            hint = f" (did you mean {near[0]!r}? names are matched exactly)" if near else ""
+            raise EpisodeFormatError(
+                f"{source}: the column {col!r} mapped to {canon!r} is not in the file{hint}; "
+                f"found the columns {shown}"
+            )
+        taken[canon] = col
+    sources = set(columns.values())
+    free = [f for f in found if f not in sources]
+    for canon in wanted:
+        if canon in taken:
+            continue
+        if canon in free:
+            taken[canon] = canon
+            continue
+        near = [f for f in free if f.lower() == canon.lower()]
+        if len(near) > 1:
+            raise EpisodeFormatError(
+                f"{source}: the columns {', '.join(map(repr, near))} all read as {canon!r} "
+                f"ignoring case; name one with columns={{{canon!r}: ...}} (--columns "
+                f"{canon}=NAME); found the columns {shown}"
+            )
+        if near:
+            taken[canon] = near[0]
+    return taken
+
+
+def _checked_mapping(source: str, columns: Mapping[str, str] | None) -> dict[str, str]:
+    """``columns`` checked: canonical keys, text values, no column named twice."""
+    if columns is None:
+        return {}
+    if not isinstance(columns, Mapping):
+        raise EpisodeFormatError(
+            f"{source}: columns must be a mapping of canonical names to the file's column "
+            f"names (a dict); got {type(columns).__name__}"
+        )
+    unknown = [k for k in columns if k not in CANONICAL]
+    if unknown:
+        raise EpisodeFormatError(
+            f"{source}: columns maps the unknown name(s) {unknown}; the canonical names are "
+            f"{', '.join(CANONICAL)}"
+        )
+    bad = [k for k, v in columns.items() if not isinstance(v, str) or not v.strip()]
+    if bad:
+        raise EpisodeFormatError(
+            f"{source}: columns must map each name to a non-empty column name; got "
+            f"{ {k: columns[k] for k in bad} }"
+        )
+    twice = {v: [k for k in columns if columns[k] == v] for v in columns.values()}
+    twice = {v: ks for v, ks in twice.items() if len(ks) > 1}
+    if twice:
+        col, names = next(iter(twice.items()))
+        raise EpisodeFormatError(
+            f"{source}: columns maps {' and '.join(map(repr, names))} to the one column "
+            f"{col!r}; each column can be one signal only"
+        )
+    return {k: v.strip() for k, v in columns.items()}
+
+
+def read_named_arrays(
+    path: str | Path,
+    required: Sequence[str],
+    optional: Sequence[str] = (),
+    *,
+    columns: Mapping[str, str] | None = None,
+) -> NamedArrays:
+    """The arrays stored in the episode file ``path``, by canonical name, and how they were found.
 
     Parameters
     ----------
     path : str or Path
         A ``.npz``, ``.mat`` or ``.csv`` file (module docstring).
-    columns : sequence of str
-        The columns a ``.csv`` file must have (``t``, the signals).
+    required : sequence of str
+        The canonical names a ``.csv`` file must have (``t``, the signals); for ``.npz`` and
+        ``.mat`` the caller checks what is missing (:meth:`Episode.from_arrays
+        <identification.episode.Episode.from_arrays>`, which knows what can be derived).
     optional : sequence of str
-        Columns a ``.csv`` file may have (``n``); other columns are ignored.
+        Canonical names a ``.csv`` file may have (``e``, ``n``); other columns are ignored.
+    columns : mapping of str to str, optional
+        Canonical name -> the file's column name (module docstring, "Column names").
 
     Returns
     -------
-    dict of str to Any
-        Arrays by name as stored (a ``.csv`` gives one float column per name); the meaning
-        is checked by :meth:`~identification.episode.Episode.from_arrays`.
+    NamedArrays
 
     Raises
     ------
     FileNotFoundError
         If there is no file at ``path``.
     EpisodeFormatError
-        For an unknown suffix or a file that cannot be read as its suffix says; the message
-        names ``path`` and what was expected.
+        For an unknown suffix, a file that cannot be read as its suffix says, or a column
+        mapping that does not fit the file; the message names ``path`` and what was expected.
     """
     path = Path(path)
     suffix = check_suffix(path)
     if not path.is_file():
         raise FileNotFoundError(f"no episode file at {str(path)!r}")
     if suffix == ".csv":
-        return _read_csv(path, columns, optional)
+        if columns and "dt" in columns:
+            raise EpisodeFormatError(
+                f"{path}: columns maps 'dt', but a CSV file has no dt: it follows from t"
+            )
+        return _read_csv(path, required, optional, columns)
     if path.stat().st_size == 0:
         raise EpisodeFormatError(f"{path} is empty (0 bytes); expected a {suffix} episode file")
     with open(path, "rb") as fh:
         head = fh.read(1024)
-    return _read_npz(path, head) if suffix == ".npz" else _read_mat(path, head)
+    raw = _read_npz(path, head) if suffix == ".npz" else _read_mat(path, head)
+    where = resolve_columns(str(path), list(raw), CANONICAL, columns)
+    used = set(where.values())
+    arrays = {k: v for k, v in raw.items() if k not in used and k not in where}
+    arrays.update({canon: raw[col] for canon, col in where.items()})
+    return NamedArrays(arrays, {c: f for c, f in where.items() if c != f})
+
+
+def read_arrays(
+    path: str | Path,
+    required: Sequence[str],
+    optional: Sequence[str] = (),
+    *,
+    columns: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
+    """The arrays stored in the episode file ``path``, by canonical name.
+
+    As :func:`read_named_arrays` (same parameters and errors), without the renaming record.
+
+    Returns
+    -------
+    dict of str to Any
+        Arrays by name as stored (a ``.csv`` gives one float column per name); the meaning
+        is checked by :meth:`~identification.episode.Episode.from_arrays`.
+    """
+    return read_named_arrays(path, required, optional, columns=columns).arrays
 
 
 def _looks_like(head: bytes) -> str:
@@ -351,19 +530,8 @@ def _csv_lines(path: Path) -> str:
         ) from exc
 
 
-def _check_header(
-    path: Path,
-    line: int,
-    header: list[str],
-    columns: Sequence[str],
-    expected: str,
-    comment: tuple[int, list[str]] | None,
-) -> None:
-    """Refuse a header with another delimiter, unnamed, duplicate or missing columns.
-
-    ``comment`` is the last comment line before the header (its number and fields without
-    the ``#``), for the hint that the header was written as a comment.
-    """
+def _check_header(path: Path, line: int, header: list[str], expected: str) -> None:
+    """Refuse a header with another delimiter, unnamed or duplicate columns."""
     where = f"the header (line {line})"
     if len(header) == 1:
         for char, name in _OTHER_DELIMITERS.items():
@@ -389,27 +557,48 @@ def _check_header(
         raise EpisodeFormatError(
             f"{path}: {where} names the column(s) {which}; each column must appear once"
         )
-    missing = [c for c in columns if c not in header]
-    if missing:
-        hint = ""
-        if _all_numbers(header):
-            hint = "; the file needs a header line before the numbers"
-            if comment and all(c in [h.strip() for h in comment[1]] for c in columns):
-                hint = f"; line {comment[0]} holds the header as a comment: remove its '#'"
-        raise EpisodeFormatError(
-            f"{path} lacks the column(s) {missing}; expected header {expected}, found "
-            f"{','.join(header)} on line {line}{hint}"
-        )
 
 
-def _read_csv(path: Path, columns: Sequence[str], optional: Sequence[str]) -> dict[str, Any]:
+def _check_missing(
+    path: Path,
+    line: int,
+    header: list[str],
+    missing: list[str],
+    expected: str,
+    comment: tuple[int, list[str]] | None,
+) -> None:
+    """Refuse a header without the ``missing`` columns, with the likeliest reason.
+
+    ``comment`` is the last comment line before the header (its number and fields without
+    the ``#``), for the hint that the header was written as a comment.
+    """
+    if not missing:
+        return
+    hint = "; map other names with columns={'ft': 'NAME', ...} (--columns ft=NAME,...)"
+    if _all_numbers(header):
+        hint = "; the file needs a header line before the numbers"
+        if comment and all(c in [h.strip() for h in comment[1]] for c in missing):
+            hint = f"; line {comment[0]} holds the header as a comment: remove its '#'"
+    raise EpisodeFormatError(
+        f"{path} lacks the column(s) {missing}; expected header {expected}, found "
+        f"{','.join(header)} on line {line}{hint}"
+    )
+
+
+def _read_csv(
+    path: Path,
+    required: Sequence[str],
+    optional: Sequence[str],
+    columns: Mapping[str, str] | None,
+) -> NamedArrays:
     # One pass over the rows that names the line and column of the first bad cell.
-    expected = ",".join(columns) + "".join(f"[,{c}]" for c in optional)
+    expected = ",".join(required) + "".join(f"[,{c}]" for c in optional)
     text = _csv_lines(path)
     reader = csv.reader(io.StringIO(text, newline=""))
     header: list[str] | None = None
     header_line = 0
-    used: list[tuple[int, str]] = []
+    used: list[tuple[int, str]] = []  # (field index, canonical name)
+    renamed: dict[str, str] = {}
     rows: list[list[float]] = []
     comment: tuple[int, list[str]] | None = None  # the last comment line before the header
     try:
@@ -422,8 +611,12 @@ def _read_csv(path: Path, columns: Sequence[str], optional: Sequence[str]) -> di
             line = reader.line_num
             if header is None:
                 header = [h.strip() for h in row]
-                _check_header(path, line, header, columns, expected, comment)
-                used = [(i, name) for i, name in enumerate(header) if name in (*columns, *optional)]
+                _check_header(path, line, header, expected)
+                where = resolve_columns(str(path), header, (*required, *optional), columns)
+                missing = [c for c in required if c not in where]
+                _check_missing(path, line, header, missing, expected, comment)
+                used = [(header.index(col), canon) for canon, col in where.items()]
+                renamed = {c: f for c, f in where.items() if c != f}
                 header_line = line
             elif len(row) != len(header):
                 cut = " (the file ends mid-row: truncated?)" if _is_last(text, reader) else ""
@@ -432,7 +625,7 @@ def _read_csv(path: Path, columns: Sequence[str], optional: Sequence[str]) -> di
                     f"the header on line {header_line}{cut}"
                 )
             else:
-                rows.append(_numbers(path, line, row, used))
+                rows.append(_numbers(path, line, row, used, header))
     except csv.Error as exc:
         raise EpisodeFormatError(f"{path}: line {reader.line_num} is not CSV ({exc})") from exc
     if header is None:
@@ -443,7 +636,7 @@ def _read_csv(path: Path, columns: Sequence[str], optional: Sequence[str]) -> di
             "sample"
         )
     data = np.array(rows, dtype=float).reshape(len(rows), len(used))
-    return {name: data[:, j] for j, (_, name) in enumerate(used)}
+    return NamedArrays({name: data[:, j] for j, (_, name) in enumerate(used)}, renamed)
 
 
 def _all_numbers(cells: list[str]) -> bool:
@@ -459,17 +652,19 @@ def _is_last(text: str, reader: Any) -> bool:
     return not "".join(text.splitlines()[reader.line_num :]).strip()
 
 
-def _numbers(path: Path, line: int, row: list[str], used: list[tuple[int, str]]) -> list[float]:
+def _numbers(
+    path: Path, line: int, row: list[str], used: list[tuple[int, str]], header: list[str]
+) -> list[float]:
     try:
         return [float(row[i]) for i, _ in used]
     except ValueError:
-        for i, name in used:
+        for i, _ in used:
             try:
                 float(row[i])
             except ValueError:
                 what = f"{row[i][:40]!r} is not a number" if row[i].strip() else "is empty"
                 raise EpisodeFormatError(
-                    f"{path}: line {line}, column {name!r} {what}; expected a number"
+                    f"{path}: line {line}, column {header[i]!r} {what}; expected a number"
                 ) from None
         raise  # not reached: some cell failed above
 

@@ -24,6 +24,7 @@ __all__ = [
     "out_dir",
     "out_path",
     "parse_arx_orders",
+    "parse_columns",
     "positive_float",
     "positive_int",
 ]
@@ -147,6 +148,48 @@ def parse_arx_orders(text: str, flag: str = "--arx-orders") -> tuple[int, int, i
         )
     na, nb_e, nb_x, nk_e, nk_x = orders
     return na, nb_e, nb_x, nk_e, nk_x
+
+
+def parse_columns(text: str, flag: str = "--columns") -> dict[str, str]:
+    """``"ft=ref,fd=dis,u=inp,x=y"`` as a mapping canonical name -> the file's column name.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated ``NAME=COLUMN`` pairs as given after ``flag``; ``NAME`` one of
+        :data:`identification.episode_io.CANONICAL` (``t, dt, ft, fd, e, u, x, n``).
+    flag : str
+        The option that gave them, named in the message.
+
+    Returns
+    -------
+    dict of str to str
+        For :meth:`Episode.load(path, columns=...) <identification.episode.Episode.load>`,
+        which checks the columns against the file.
+
+    Raises
+    ------
+    CliError
+        For a pair without ``=``, an empty name or column, an unknown name, a name given
+        twice, or one column given for two names.
+    """
+    from identification.episode_io import CANONICAL
+
+    form = f"{flag} expects NAME=COLUMN pairs separated by ',' (e.g. ft=ref,fd=dis,u=inp,x=y)"
+    out: dict[str, str] = {}
+    for pair in text.split(","):
+        name, eq, column = (part.strip() for part in pair.partition("="))
+        if not eq or not name or not column:
+            raise CliError(f"{form}; got {pair.strip()!r} in {text!r}")
+        if name not in CANONICAL:
+            raise CliError(f"{flag}: unknown name {name!r}; expected one of {', '.join(CANONICAL)}")
+        if name in out:
+            raise CliError(f"{flag} names {name!r} twice in {text!r}")
+        if column in out.values():
+            other = next(k for k, v in out.items() if v == column)
+            raise CliError(f"{flag} maps {other!r} and {name!r} to the one column {column!r}")
+        out[name] = column
+    return out
 
 
 def positive_int(text: str) -> int:

@@ -172,9 +172,10 @@ def test_samples_runs_with_dt_only_are_refused_as_transposed() -> None:
     # Transposed, they are 6 runs of 8192 samples.
     ep = Episode.from_arrays({k: v.T for k, v in sig.items()} | {"dt": 0.01})
     assert (ep.n_runs, ep.n_samples) == (6, 8192)
-    # t of 8192 samples against signals of 6: the same hint.
-    with pytest.raises(EpisodeFormatError, match=r"6 samples but t has 8192.*look transposed"):
-        Episode.from_arrays({**sig, "t": 0.01 * np.arange(8192)})
+    # With t of 8192 samples the layout is settled (identify row 18): read as 6 runs, and said.
+    ep = Episode.from_arrays({**sig, "t": 0.01 * np.arange(8192)})
+    assert (ep.n_runs, ep.n_samples) == (6, 8192)
+    assert "(samples, runs) (8192, 6)" in ep.metadata["transposed"]
 
 
 def test_more_runs_than_samples_with_t_are_read_as_given() -> None:
