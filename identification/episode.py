@@ -40,6 +40,10 @@ In every format other column names can be mapped (``Episode.load(path, columns={
 computed as ``ft - x`` and ``metadata["derived"]`` says so. ``x`` cannot be left out (deriving
 it needs a model of the plant). What was read under another name, transposed or derived is
 stated in ``metadata`` (``"columns"``, ``"transposed"``, ``"derived"``).
+
+Long module: the record and the checks of what its arrays mean (shapes, layout, derived
+``e``, forcing definitions, metadata) are one concept; the file formats are
+:mod:`identification.episode_io`'s.
 """
 
 from __future__ import annotations

@@ -56,6 +56,10 @@ Accepted on purpose:
   because the same files usually write decimal commas (``0,01``), which no guess can undo.
 * A CSV cut inside the last number of its last row cannot be told from a complete one (the
   row has all its fields); it is read. A cut anywhere else leaves a short row and is refused.
+
+Long module: the three readers, the column names they share and the guard of scipy's MAT-5
+reader (``_check_mat5_types``) are one concern, getting a user's file in; split apart, each
+would import the others' private pieces.
 """
 
 from __future__ import annotations

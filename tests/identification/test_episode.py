@@ -283,3 +283,29 @@ def test_forcing_mismatch() -> None:
     assert ep.forcing_mismatch() == pytest.approx(
         {"ft": np.ptp(ep.ft, axis=0).max(), "fd": np.ptp(ep.fd, axis=0).max()}
     )
+
+
+# ------------------------------------------------------------- shapes as experiments record them
+def test_forcing_of_one_row_is_broadcast_over_runs() -> None:
+    # (samples,) and (1, samples) forcing functions: the one recording in every run.
+    ep = _episode(runs=3)
+    for shape in ((64,), (1, 64)):
+        shared = Episode(
+            t=ep.t, dt=ep.dt, ft=ep.ft[0].reshape(shape), fd=ep.fd[0], e=ep.e, u=ep.u, x=ep.x
+        )
+        assert_array_equal(shared.ft, np.tile(ep.ft[0], (3, 1)))
+        assert shared.forcing_mismatch() == {}
+    # A one-run episode has no runs to share over: a 2-D forcing function is refused.
+    one = ep.run(0)
+    with pytest.raises(EpisodeFormatError, match=r"'ft' has shape \(3, 64\), but e, u, x have"):
+        Episode(t=one.t, dt=one.dt, ft=ep.ft, fd=one.fd, e=one.e, u=one.u, x=one.x)
+
+
+def test_derived_e_survives_a_save(tmp_path: Path) -> None:
+    ep = _episode(runs=2)
+    data = {"t": ep.t, "ft": ep.ft, "fd": ep.fd, "u": ep.u, "x": ep.x, "dt": ep.dt}
+    derived = Episode.from_arrays(data)
+    assert_array_equal(derived.e, ep.ft - ep.x)
+    back = Episode.load(derived.save(tmp_path / "d.npz"))
+    assert back.metadata["derived"] == {"e": "ft - x"}
+    assert_array_equal(back.e, derived.e)

@@ -360,3 +360,29 @@ def test_unknown_suffix_and_missing_file(tmp_path: Path) -> None:
     np.savez(tmp_path / "bad.npz", **{k: np.ones(3) for k in SIGNALS[:-1]}, dt=0.01)
     with pytest.raises(EpisodeFormatError, match=r"lacks the signal\(s\) \['x'\]"):
         Episode.load(tmp_path / "bad.npz")
+
+
+# ----------------------------------------------------------------------------- column names
+def test_upper_case_header_is_read(tmp_path: Path, csv_text: str) -> None:
+    # identify row 3: T,FT,FD,E,U,X, each the only column equal to its name ignoring case.
+    lines = csv_text.splitlines(keepends=True)
+    path = _write(tmp_path / "upper.csv", lines[0].upper() + "".join(lines[1:]))
+    _same_run(path)
+    assert Episode.load(path).metadata["columns"] == {k: k.upper() for k in ("t", *SIGNALS)}
+
+
+def test_other_column_names_are_mapped(tmp_path: Path, csv_text: str) -> None:
+    # identify row 2: a lab's names, mapped; unmapped, the message points to the mapping.
+    names = {"t": "time", "ft": "target", "fd": "dist", "e": "error", "u": "stick", "x": "roll"}
+    lines = csv_text.splitlines(keepends=True)
+    path = _write(tmp_path / "lab.csv", ",".join(names.values()) + "\n" + "".join(lines[1:]))
+    back = Episode.load(path, columns=names)
+    ref = _episode(runs=1)
+    for name in ("t", *SIGNALS):
+        assert_array_equal(getattr(back, name), getattr(ref, name))
+    with pytest.raises(
+        EpisodeFormatError,
+        match=r"lab\.csv lacks the column\(s\) \['t', 'ft', 'fd', 'u', 'x'\].*found "
+        r"time,target,dist,error,stick,roll on line 1; map other names with columns=",
+    ):
+        Episode.load(path)
