@@ -142,11 +142,44 @@ class ArxGrid:
         dt : float
             Sample time [s].
         """
+        return cls.in_seconds(dt)
+
+    @classmethod
+    def in_seconds(
+        cls,
+        dt: float,
+        *,
+        max_order: int = 8,
+        delay_min: float = 0.10,
+        delay_max: float = 0.40,
+        delay_step: float = 0.03,
+    ) -> ArxGrid:
+        """A grid whose delays are given in seconds, so that it means the same at any rate.
+
+        Orders ``1 .. max_order``; delays from ``ceil(delay_min / dt)`` to
+        ``ceil(delay_max / dt)`` samples in steps of ``max(1, round(delay_step / dt))``
+        samples (at coarse rates every sample). :meth:`default` is this grid with its
+        defaults.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time [s].
+        max_order : int
+            Largest ``na``, ``nb_e``, ``nb_x``.
+        delay_min, delay_max, delay_step : float
+            Delay range and step [s].
+        """
         dt = check_dt(dt)
-        step = max(1, round(0.03 / dt))
-        lo, hi = max(0, math.floor(0.10 / dt + 1e-9)), max(0, math.ceil(0.40 / dt - 1e-9))
+        step = max(1, round(delay_step / dt))
+        # ceil, not floor: no delay shorter than delay_min. In closed loop a delay under the
+        # pilot's lets the model explain u by the plant's response to it (x follows u through
+        # Hc within a sample or two); with floor, 0.10 s became 1 sample = 0.067 s at 15 Hz
+        # and the lab-style trials of issue 9 gave unstable, plant-inverse models there.
+        lo = max(0, math.ceil(delay_min / dt - 1e-9))
+        hi = max(lo, math.ceil(delay_max / dt - 1e-9))
         delays = tuple(range(lo, hi + 1, step))
-        orders = tuple(range(1, 9))
+        orders = tuple(range(1, int(max_order) + 1))
         return cls(na=orders, nb_e=orders, nb_x=orders, nk_e=delays, nk_x=delays)
 
     @property

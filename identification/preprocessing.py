@@ -32,6 +32,9 @@ from identification.input_lines import input_frequencies
 
 __all__ = [
     "PreparedEpisode",
+    "anti_alias_filter",
+    "auto_rate",
+    "check_cutoff",
     "input_omega",
     "prepare_episode",
     "resample_episode",
@@ -68,6 +71,41 @@ def _check_rate(rate: Any) -> float:
     return float(rate)
 
 
+def auto_rate(
+    fs: float, band: float, n_samples: int, *, nyquist_ratio: float, min_samples: int
+) -> float:
+    """The ARX working rate [Hz] of the recipe's rate rule: an integer decimation of ``fs``.
+
+    The lowest rate ``fs / q`` (``q`` a whole number, so no interpolation is needed) that
+    keeps (1) the new Nyquist frequency ``pi fs / q`` at least ``nyquist_ratio`` times the
+    highest input frequency ``band``, and (2) at least ``min_samples`` samples in the record.
+    (1) is the band rule of Sec. IV.D: low rates put the ARX model's noise band on the
+    input band (Eq. 15) and cut its bias; (2) keeps the least-squares variance (``p / N``)
+    and the fractional-delay error of a coarse delay grid in check on short records. If
+    even ``q = 1`` breaks a rule the recorded rate is kept.
+
+    For the seed paper's data (100 Hz, 8192 samples, inputs to 16.34 rad/s) the rule gives
+    10 Hz, the paper's recommended rate (Sec. IV.D).
+
+    Parameters
+    ----------
+    fs : float
+        Recorded rate [Hz].
+    band : float
+        Highest input frequency [rad/s].
+    n_samples : int
+        Samples in the record at ``fs``.
+    nyquist_ratio : float
+        Least ratio of the new Nyquist frequency to ``band``.
+    min_samples : int
+        Least number of samples at the new rate.
+    """
+    q_band = math.floor(np.pi * fs / (nyquist_ratio * band) + 1e-9)
+    q_len = n_samples // max(1, min_samples)
+    q = max(1, min(q_band, q_len))
+    return fs / q
+
+
 def _input_band(episode: Episode, max_input_omega: float | None) -> float:
     """The highest input frequency [rad/s]: given, or read from the forcing functions."""
     if max_input_omega is not None:
@@ -99,6 +137,7 @@ def resample_episode(
     *,
     max_input_omega: float | None = None,
     trim: bool = True,
+    cutoff: float = 1.0,
 ) -> Episode:
     """Anti-aliasing filter and resampling of every signal to ``rate`` [Hz] (Sec. IV.D).
 
@@ -126,6 +165,9 @@ def resample_episode(
     trim : bool
         Drop the samples at both ends within the filter's half length (``10 * max(up, down)``
         input samples), where the filter's zero padding distorts the signals.
+    cutoff : float
+        Cutoff of the anti-aliasing filter as a multiple of the new Nyquist frequency (>= 1,
+        Sec. IV.D: "higher than or equal to"); see :func:`resample_signals`.
 
     Raises
     ------
@@ -153,19 +195,80 @@ def resample_episode(
             "upsampling adds no information and only moves the ARX model's noise band, so it "
             "is refused: use a rate at or below the recorded one"
         )
-    sig, dt_new, first = resample_signals(episode.signals(), episode.dt, rate, trim=trim)
+    sig, dt_new, first = resample_signals(
+        episode.signals(), episode.dt, rate, trim=trim, cutoff=cutoff
+    )
     n_new = next(iter(sig.values())).shape[-1]
     t = episode.t[0] + dt_new * np.arange(first, first + n_new)
-    meta = {**episode.metadata, "resampled_from_dt": episode.dt, "resampled_to_hz": rate}
+    meta = {
+        **episode.metadata,
+        "resampled_from_dt": episode.dt,
+        "resampled_to_hz": rate,
+        "anti_alias_cutoff": float(cutoff),
+    }
     return dataclasses.replace(episode, t=t, dt=dt_new, metadata=meta, **sig)
 
 
+def anti_alias_filter(up: int, down: int, cutoff: float) -> NDArray[np.float64] | None:
+    """FIR taps for ``scipy.signal.resample_poly``, or ``None`` for its own default.
+
+    ``cutoff = 1`` is scipy's default design (Kaiser window, beta 5, ``20 max(up, down) + 1``
+    taps, its -6 dB point at the new Nyquist frequency); ``None`` is returned so the result is
+    scipy's to the bit. For ``cutoff > 1`` the same design with the -6 dB point at ``cutoff``
+    times the new Nyquist frequency (capped at the old one): the resampled band keeps its full
+    power up to its Nyquist frequency, at the price of aliasing the band between
+    ``1`` and ``cutoff`` times Nyquist into its top ``2 - cutoff .. 1``.
+
+    Why it matters (measured on lab-style trials, 60 Hz, integrator and double-integrator
+    plants, issue 9): with ``cutoff = 1`` the filter's transition band empties the top of the
+    new band; ARX's noise model ``1/A`` must then whiten a residual with a spectral hole, the
+    least squares puts roots of ``A`` outside the unit circle, and every model of 8 trials
+    was unstable at 10 and 20 Hz; with ``cutoff = 1.5``: 8 of 8 stable at 20 Hz, 7-8 of 8
+    at 10 Hz, and with ``cutoff = 2``: 8 of 8 at both.
+
+    Parameters
+    ----------
+    up, down : int
+        The resampling factors (in lowest terms).
+    cutoff : float
+        Multiple of the new Nyquist frequency (>= 1).
+    """
+    if cutoff == 1.0:
+        return None
+    max_rate = max(up, down)
+    half_len = 10 * max_rate
+    f_c = min(cutoff / down, 1.0 / up)  # relative to the Nyquist frequency of the up-sampled rate
+    if f_c >= 1.0:
+        taps = np.zeros(2 * half_len + 1)
+        taps[half_len] = 1.0
+        return taps
+    return scipy.signal.firwin(2 * half_len + 1, f_c, window=("kaiser", 5.0))
+
+
+def check_cutoff(cutoff: Any) -> float:
+    """The anti-aliasing cutoff [multiple of the new Nyquist frequency], checked (>= 1)."""
+    if isinstance(cutoff, bool) or not isinstance(cutoff, (int, float, np.integer, np.floating)):
+        raise TypeError(f"cutoff must be a number (a multiple of the new Nyquist); got {cutoff!r}")
+    if not np.isfinite(cutoff) or not 1.0 <= cutoff <= 4.0:
+        raise InputError(
+            f"anti-aliasing cutoff must be 1 to 4 times the new Nyquist frequency (Sec. IV.D: "
+            f"at or above it); got {cutoff}"
+        )
+    return float(cutoff)
+
+
 def resample_signals(
-    signals: dict[str, NDArray[np.float64]], dt: float, rate: float, *, trim: bool = True
+    signals: dict[str, NDArray[np.float64]],
+    dt: float,
+    rate: float,
+    *,
+    trim: bool = True,
+    cutoff: float = 1.0,
 ) -> tuple[dict[str, NDArray[np.float64]], float, int]:
     """The resampling of :func:`resample_episode` for a dict of ``(..., samples)`` arrays.
 
-    No checks of the rate against the input frequencies (the caller does them).
+    No checks of the rate against the input frequencies (the caller does them). The
+    anti-aliasing filter is :func:`anti_alias_filter` for ``cutoff``.
 
     Parameters
     ----------
@@ -177,6 +280,8 @@ def resample_signals(
         New sample rate [Hz].
     trim : bool
         Drop the filter's transient at both ends (see :func:`resample_episode`).
+    cutoff : float
+        Anti-aliasing cutoff, a multiple (>= 1) of the new Nyquist frequency.
 
     Returns
     -------
@@ -195,13 +300,15 @@ def resample_signals(
     ratio = Fraction(float(rate) * dt).limit_denominator(1000)
     up, down = ratio.numerator, ratio.denominator
     dt_new = dt * down / up
+    taps = anti_alias_filter(up, down, check_cutoff(cutoff))
+    window: Any = ("kaiser", 5.0) if taps is None else taps
     sig = {}
     for k, v in signals.items():
         if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
             # Time-major memory (as simulations record it): filter along the contiguous axis.
-            sig[k] = scipy.signal.resample_poly(v.T, up, down, axis=0).T
+            sig[k] = scipy.signal.resample_poly(v.T, up, down, axis=0, window=window).T
         else:
-            sig[k] = scipy.signal.resample_poly(v, up, down, axis=-1)
+            sig[k] = scipy.signal.resample_poly(v, up, down, axis=-1, window=window)
     n_new = next(iter(sig.values())).shape[-1]
     cut = math.ceil(10 * max(up, down) / down) if trim else 0
     if n_new - 2 * cut < 2:

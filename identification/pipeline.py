@@ -1,0 +1,457 @@
+"""The recipe applied: FC and ARX estimates of one condition, at the same frequencies.
+
+:func:`identify` is the one path every entry point takes (``mlid identify``, ``mlid compare``,
+the study's chunks, the notebooks): an :class:`~identification.recipe.IdentificationSettings`
+in, an :class:`Identification` out that records the recipe. Steps, each stated in the result:
+
+1. the window (the record as given, or its last whole number of forcing periods);
+2. time-domain averaging of the runs if the recipe asks (Nieuwenhuizen et al. (2008),
+   Sec. III.D);
+3. the input frequencies, detected in ``ft`` and ``fd`` (Sec. III.A) -- both methods answer
+   there (ARX also on a dense grid when the recipe asks);
+4. FC (Sec. III, :func:`identification.fourier.fc_identify`);
+5. ARX (Sec. IV): the working rate by the rate rule, the anti-aliasing filter, the structure
+   (:func:`identification.structure.select_structure`: pooled FPE, stable models only), one
+   batched least-squares fit, FRFs with Eqs. (16)-(17), the VAF of the simulated output
+   (Eq. A3) and a flag ``"unstable"``: a run whose model is unstable gets NaN estimates, never
+   a silent number.
+
+:func:`cross_validation_vaf` gives the VAF of every run's model on other runs (fit one trial,
+predict another of the same pilot).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from identification.episode import Episode
+from identification.errors import InputError
+from identification.frf import FrequencyResponseEstimate
+from identification.jsonio import to_jsonable
+from identification.orders import ArxOrders
+from identification.recipe import IdentificationSettings, load_recipe
+from identification.structure import StructureChoice, select_structure
+
+__all__ = [
+    "ArxResult",
+    "Identification",
+    "arx_estimate",
+    "cross_validation_vaf",
+    "identify",
+    "working_rate",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class ArxResult:
+    """The ARX part of an identification: the estimate and what it was made from.
+
+    Attributes
+    ----------
+    estimate : FrequencyResponseEstimate
+        At the identification's frequencies; ``flags["unstable"]`` per run.
+    dense : FrequencyResponseEstimate or None
+        On the dense grid when the recipe asks.
+    model : ArxModel
+        The (batch) model at the working rate.
+    episode : Episode
+        The signals the model was fitted to (resampled).
+    structure : StructureChoice or None
+        How the orders were chosen (``None`` when fixed or given).
+    stable : ndarray of bool
+        Per run.
+    vaf_percent : ndarray
+        VAF of the simulated output per run (Eq. A3), ``-inf`` where it diverged.
+    """
+
+    estimate: FrequencyResponseEstimate
+    dense: FrequencyResponseEstimate | None
+    model: Any
+    episode: Episode
+    structure: StructureChoice | None
+    stable: NDArray[np.bool_]
+    vaf_percent: NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """Result of :func:`identify`: the recipe, the frequencies and each method's estimate.
+
+    Attributes
+    ----------
+    recipe : IdentificationSettings
+    omega : ndarray
+        The frequencies both methods answer at [rad/s].
+    fc : FrequencyResponseEstimate or None
+    arx : ArxResult or None
+    window : dict or None
+        The window selection (start [s], period [s], periods), when the recipe selects one.
+    notes : list of str
+        What the pipeline decided on the way (rate, frequencies' source, ...).
+    """
+
+    recipe: IdentificationSettings
+    omega: NDArray[np.float64]
+    fc: FrequencyResponseEstimate | None = None
+    arx: ArxResult | None = None
+    window: dict[str, Any] | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def estimate(self, method: str) -> FrequencyResponseEstimate:
+        """The estimate of ``method`` (``"fc"`` or ``"arx"``)."""
+        est = self.fc if method == "fc" else (self.arx.estimate if self.arx else None)
+        if est is None:
+            raise InputError(f"the recipe {self.recipe.name!r} did not run {method!r}")
+        return est
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready record (recipe, window, notes and both estimates)."""
+        return to_jsonable(
+            {
+                "recipe": self.recipe.to_dict(),
+                "recipe_key": self.recipe.key(),
+                "omega": self.omega,
+                "window": self.window,
+                "notes": self.notes,
+                "fc": None if self.fc is None else self.fc.to_json_dict(),
+                "arx": None if self.arx is None else self.arx.estimate.to_json_dict(),
+            }
+        )
+
+
+def working_rate(episode: Episode, band: float, recipe: IdentificationSettings) -> float:
+    """The ARX working rate [Hz] for ``episode`` under ``recipe`` (see :func:`auto_rate`)."""
+    from identification.preprocessing import auto_rate
+
+    fs = 1.0 / episode.dt
+    if recipe.arx_rate == "recorded":
+        return fs
+    if recipe.arx_rate == "auto":
+        return auto_rate(
+            fs,
+            band,
+            episode.n_samples,
+            nyquist_ratio=recipe.rate_nyquist_ratio,
+            min_samples=recipe.rate_min_samples,
+        )
+    return float(recipe.arx_rate)
+
+
+def _frequencies(episode: Episode, recipe: IdentificationSettings) -> tuple[NDArray, str, Any]:
+    """The input frequencies [rad/s], where they came from, and the FC bins (or None)."""
+    from identification.input_lines import input_frequencies
+
+    freqs = input_frequencies(episode.ft, episode.fd, episode.dt)
+    return freqs.omega, "detected in ft and fd (Sec. III.A)", freqs
+
+
+def _mark(
+    est: FrequencyResponseEstimate, bad: NDArray[np.bool_], flag: str
+) -> FrequencyResponseEstimate:
+    """NaN in every array of ``est`` for the runs ``bad`` (runs,), and the flag."""
+    if est.Hpe.ndim == 1:
+        bad_f = np.broadcast_to(bool(bad[0]), est.Hpe.shape)
+    else:
+        bad_f = np.broadcast_to(bad[:, None], est.Hpe.shape)
+    changes: dict[str, Any] = {}
+    for name in (
+        "Hpe",
+        "Hpx",
+        "std_mag_Hpe",
+        "std_mag_Hpx",
+        "std_phase_Hpe",
+        "std_phase_Hpx",
+    ):
+        v = getattr(est, name)
+        if v is not None:
+            changes[name] = np.where(bad_f, np.nan, v)
+    flags = {**est.flags, flag: np.array(bad_f)}
+    return dataclasses.replace(est, flags=flags, **changes)
+
+
+def arx_estimate(
+    episode: Episode,
+    omega: ArrayLike,
+    recipe: IdentificationSettings,
+    *,
+    band: float,
+    orders: ArxOrders | tuple[int, ...] | None = None,
+) -> ArxResult:
+    """The recipe's ARX path on ``episode`` (steps 5 of the module notes).
+
+    Parameters
+    ----------
+    episode : Episode
+        The window (averaged if the recipe averages), at the recorded rate.
+    omega : array_like
+        Frequencies of the estimate [rad/s].
+    recipe : IdentificationSettings
+    band : float
+        Highest input frequency [rad/s] (the rate rule and the resampling check).
+    orders : ArxOrders, optional
+        A structure chosen beforehand (the study chooses it once for all its chunks); else
+        the recipe's fixed orders, else :func:`select_structure`.
+    """
+    from identification.arx import arx_fit, simulated_vaf
+    from identification.preprocessing import resample_episode
+
+    w = np.asarray(omega, dtype=float)
+    rate = working_rate(episode, band, recipe)
+    ep = episode
+    if abs(rate * episode.dt - 1.0) > 1e-9:
+        ep = resample_episode(episode, rate, max_input_omega=band, cutoff=recipe.anti_alias_cutoff)
+    stacked = ep.stacked()
+    u, e, x = stacked.u, stacked.e, stacked.x
+    grid = recipe.grid(ep.dt)
+    structure = None
+    if orders is None and recipe.fixed_orders is not None:
+        orders = recipe.fixed_orders
+    if orders is None:
+        n_sel = min(recipe.selection_runs, u.shape[0])
+        structure = select_structure(
+            u[:n_sel],
+            e[:n_sel],
+            x[:n_sel],
+            ep.dt,
+            grid=grid,
+            criterion=recipe.criterion,
+            pooling=recipe.pooling,
+            stability=recipe.stability,
+            tries=recipe.stability_tries,
+        )
+    if structure is not None and structure.pooling == "per-run" and u.shape[0] > 1:
+        models = [arx_fit(u[i], e[i], x[i], ep.dt, structure.orders[i]) for i in range(u.shape[0])]
+        parts = [_one_fit(m, w, u[i], e[i], x[i]) for i, m in enumerate(models)]
+        fits = {k: np.stack([p[k] for p in parts]) for k in parts[0]}
+        model: Any = models
+        order_record: Any = [list(o) for o in structure.orders]
+    else:
+        chosen = tuple(orders) if orders is not None else tuple(structure.pooled_orders)
+        model = arx_fit(u, e, x, ep.dt, chosen)
+        fits = _one_fit(model, w, u, e, x)
+        order_record = list(chosen)
+    stable = np.atleast_1d(fits.pop("stable"))
+    vaf = np.atleast_1d(simulated_vaf(u, fits.pop("u_sim")))
+    one = episode.u.ndim == 1 or recipe.average
+    squeeze = (lambda a: a[0]) if one else (lambda a: a)
+    settings = {
+        "recipe": recipe.to_dict(),
+        "recipe_key": recipe.key(),
+        "rate_hz": rate,
+        "dt": ep.dt,
+        "dt_original": episode.dt,
+        "anti_alias_cutoff": recipe.anti_alias_cutoff if ep is not episode else None,
+        "orders": order_record,
+        "orders_names": list(ArxOrders._fields),
+        "structure": None if structure is None else structure.to_dict(),
+        "stable": squeeze(stable).tolist() if not one else bool(stable[0]),
+        "vaf_percent": to_jsonable(squeeze(vaf)),
+        "vaf_of": "simulated output u_sim = Be/A e + Bx/A x' (Eq. A3) with least-squares "
+        "initial conditions, not the one-step prediction",
+        "x_input": "x' = -x, so Bx/A is Hpx of Eq. (1) with its sign",
+    }
+    est = FrequencyResponseEstimate(
+        omega=w,
+        Hpe=squeeze(fits["Hpe"]),
+        Hpx=squeeze(fits["Hpx"]),
+        method="arx",
+        settings=settings,
+        **{k: squeeze(fits[k]) for k in fits if k.startswith("std_")},
+    )
+    est = _mark(est, ~stable, "unstable")
+    dense = None
+    if recipe.frequencies == "dense":
+        hi = 0.95 * np.pi / ep.dt
+        wd = np.logspace(np.log10(recipe.dense_low), np.log10(hi), recipe.dense_points)
+        dense = _dense(model, wd, est, squeeze, stable)
+    return ArxResult(
+        estimate=est,
+        dense=dense,
+        model=model,
+        episode=ep,
+        structure=structure,
+        stable=stable,
+        vaf_percent=vaf,
+    )
+
+
+def _one_fit(model: Any, w: NDArray, u: NDArray, e: NDArray, x: NDArray) -> dict[str, Any]:
+    Hpe, Hpx = model.frf(w)
+    return {
+        "Hpe": np.atleast_2d(Hpe),
+        "Hpx": np.atleast_2d(Hpx),
+        **{k: np.atleast_2d(v) for k, v in model.frf_std(w).items()},
+        "u_sim": np.atleast_2d(model.simulate(e, x, u)),
+        "stable": np.atleast_1d(model.is_stable()),
+    }
+
+
+def _dense(
+    model: Any, wd: NDArray, est: FrequencyResponseEstimate, squeeze: Any, stable: NDArray
+) -> FrequencyResponseEstimate:
+    models = model if isinstance(model, list) else [model]
+    parts = [(m.frf(wd), m.frf_std(wd)) for m in models]
+    Hpe = np.concatenate([np.atleast_2d(p[0][0]) for p in parts])
+    Hpx = np.concatenate([np.atleast_2d(p[0][1]) for p in parts])
+    stds = {k: np.concatenate([np.atleast_2d(p[1][k]) for p in parts]) for k in parts[0][1]}
+    dense = FrequencyResponseEstimate(
+        omega=wd,
+        Hpe=squeeze(Hpe),
+        Hpx=squeeze(Hpx),
+        method="arx",
+        settings={**est.settings, "grid_of_frequencies": "dense (on request)"},
+        **{k: squeeze(v) for k, v in stds.items()},
+    )
+    return _mark(dense, ~stable, "unstable")
+
+
+def identify(
+    episode: Episode,
+    recipe: IdentificationSettings | str | None = None,
+    *,
+    arx_orders: ArxOrders | tuple[int, ...] | None = None,
+) -> Identification:
+    """Identify ``Hpe`` and ``Hpx`` of one condition with ``recipe`` (see the module notes).
+
+    Parameters
+    ----------
+    episode : Episode
+        One or more runs of one condition (signals ``(samples,)`` or ``(runs, samples)``).
+    recipe : IdentificationSettings or str, optional
+        The recipe, a name (``"default"``, ``"paper"``) or a recipe ``.json``; the default
+        recipe when left out.
+    arx_orders : ArxOrders, optional
+        A structure chosen beforehand for this condition (skips the search).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    InputError
+        Its subclasses, for data that cannot support the recipe (no input frequencies, a
+        record too short for the orders, ...), each naming what was expected.
+    """
+    if not isinstance(episode, Episode):
+        raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
+    recipe = load_recipe(recipe)
+    notes: list[str] = []
+    window = None
+    if recipe.window == "last-periods":
+        from identification.window import select_window
+
+        episode, info = select_window(episode)
+        window = info.to_dict()
+    if recipe.average and episode.u.ndim == 2:
+        from identification.fourier import _average_runs
+
+        notes.append(f"averaged {episode.n_runs} runs in the time domain (Sec. III.D)")
+        episode = _average_runs(episode)
+    omega, source, freqs = _frequencies(episode, recipe)
+    notes.append(f"frequencies: {omega.size} input frequencies {source}")
+    fc = None
+    if "fc" in recipe.methods:
+        from identification.fourier import fc_identify
+
+        fc = fc_identify(
+            episode,
+            interpolation=recipe.fc_interpolation,
+            epsilon=recipe.fc_epsilon,
+            magnitude_variance=recipe.fc_magnitude_variance,
+            target_k=freqs.target_k,
+            disturbance_k=freqs.disturbance_k,
+        )
+        fc = dataclasses.replace(
+            fc, settings={**fc.settings, "recipe": recipe.to_dict(), "recipe_key": recipe.key()}
+        )
+    arx = None
+    if "arx" in recipe.methods:
+        arx = arx_estimate(episode, omega, recipe, band=float(omega.max()), orders=arx_orders)
+        st = arx.estimate.settings
+        notes.append(f"ARX at {st['rate_hz']:g} Hz, orders {st['orders']}")
+        n_bad = int((~arx.stable).sum())
+        if n_bad:
+            notes.append(
+                f"{n_bad} of {arx.stable.size} ARX models unstable: flagged, estimates NaN"
+            )
+    return Identification(recipe=recipe, omega=omega, fc=fc, arx=arx, window=window, notes=notes)
+
+
+def cross_validation_vaf(
+    arx: ArxResult, other: Episode | None = None, *, max_pairs: int = 10
+) -> NDArray[np.float64]:
+    """VAF [%] of each run's model predicting other runs (fit one trial, predict another).
+
+    Parameters
+    ----------
+    arx : ArxResult
+        Models of ``n`` runs (:func:`identify`'s ``arx``).
+    other : Episode, optional
+        Held-out runs of the same pilot and condition, at any rate (resampled to the model's
+        with the recipe's filter). If left out, each model predicts the model's own other
+        runs (leave-one-out over runs, cyclic partners).
+    max_pairs : int
+        Partners per model (the ``max_pairs`` next runs, cyclically).
+
+    Returns
+    -------
+    ndarray, shape (n_models, partners)
+        VAF of the simulated output (Eq. A3) with least-squares initial conditions;
+        ``-inf`` where the simulation diverged, NaN for an unstable model.
+    """
+    from identification.arx import simulated_vaf
+
+    target = arx.episode if other is None else _like(other, arx)
+    st = target.stacked()
+    models = arx.model if isinstance(arx.model, list) else None
+    n = arx.stable.size
+    m = st.u.shape[0]
+    shifts = range(1, min(max_pairs, m - 1) + 1) if other is None else range(min(max_pairs, m))
+    out = np.full((n, len(shifts)), np.nan)
+    for c, s in enumerate(shifts):
+        j = (np.arange(n) + s) % m
+        if models is None:
+            sim = (
+                arx.model.simulate(st.e[j], st.x[j], st.u[j])
+                if n > 1 or arx.model.A.ndim > 1
+                else arx.model.simulate(st.e[j[0]], st.x[j[0]], st.u[j[0]])
+            )
+            sim = np.atleast_2d(sim)
+        else:
+            sim = np.array(
+                [models[i].simulate(st.e[j[i]], st.x[j[i]], st.u[j[i]]) for i in range(n)]
+            )
+        out[:, c] = np.atleast_1d(simulated_vaf(st.u[j], sim))
+    out[~arx.stable] = np.nan
+    return out
+
+
+def _like(other: Episode, arx: ArxResult) -> Episode:
+    """``other`` at the model's rate, through the recipe's filter."""
+    from identification.preprocessing import resample_episode
+
+    rec = arx.estimate.settings["recipe"]
+    dt = arx.episode.dt
+    if abs(other.dt - dt) < 1e-12:
+        return other
+    return resample_episode(
+        other,
+        1.0 / dt,
+        max_input_omega=float(arx.estimate.omega.max()),
+        cutoff=rec["anti_alias_cutoff"],
+    )
+
+
+def save_identification(result: Identification, path: str | Path) -> Path:
+    """Write :meth:`Identification.to_dict` as strict JSON (atomically)."""
+    from identification.atomic import atomic_write_text
+    from identification.jsonio import dumps
+
+    return atomic_write_text(Path(path), dumps(result.to_dict()))
