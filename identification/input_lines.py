@@ -95,9 +95,11 @@ class LineDetection:
         strongest 10^(-dynamic_range_db/10))`` [signal unit^2].
     min_contrast_db, dynamic_range_db : float
         The two criteria [dB].
-    period_multiple : int
-        ``P``: the floor was taken over the bins ``P, 2P, ...`` (the periods of the recorded
-        signal in the window, where its rounding error is periodic; 1 otherwise).
+    period_multiple, residue : int
+        ``P`` and ``r``: the floor was taken over the bins ``r, r + P, ...`` (``P, 2P, ...``
+        for ``r = 0``), the only bins above the double-precision zero. ``P > 1`` means the
+        recorded signal repeats exactly in the window (its rounding error too), e.g. ``P = 2``
+        for two periods; 1 for any noise that does not repeat.
     k : ndarray of int
         The lines taken (after the overlap assignment).
     contrast_db : ndarray
@@ -114,6 +116,7 @@ class LineDetection:
     min_contrast_db: float
     dynamic_range_db: float
     period_multiple: int
+    residue: int
     k: NDArray[np.int64]
     contrast_db: NDArray[np.float64]
     reassigned: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
@@ -130,6 +133,7 @@ class LineDetection:
                 "min_contrast_db": self.min_contrast_db,
                 "dynamic_range_db": self.dynamic_range_db,
                 "period_multiple": self.period_multiple,
+                "residue": self.residue,
                 "k": self.k,
                 "contrast_db": self.contrast_db,
                 "reassigned": self.reassigned,
@@ -282,28 +286,34 @@ class _Levels:
     strongest: float
     threshold: float
     period_multiple: int
+    residue: int
 
 
 def _levels(power: NDArray[np.float64], min_contrast_db: float, dynamic_range_db: float) -> _Levels:
     """The floor and the detection threshold of a line spectrum (module docstring).
 
-    The floor is the median power over the bins ``P, 2P, ...``, ``P`` the greatest common
-    divisor of the bins above the double-precision zero (``_FLOOR_DB`` below the strongest
-    bin): a signal periodic in ``P`` sub-windows (a two-period window of a rounded or
-    quantised recording) has its rounding error on those bins only, the others at the zero,
-    whose median would be no floor at all. The floor is held at least at that zero, so exact
+    The bins above the double-precision zero (``_FLOOR_DB`` below the strongest bin) lie on
+    ``r, r + P, r + 2P, ...``, ``P`` the greatest common divisor of their distances. The floor
+    is the median power over those bins: a signal with ``P > 1`` (a two-period window of a
+    rounded or quantised recording, ``r = 0``; a design of odd harmonics only, whose rounding
+    error is half-wave antisymmetric too, ``r = 1``) has its rounding error there only, the
+    other bins at the zero, whose median would be no floor at all. Any noise that does not
+    repeat in the window gives ``P = 1``. The floor is held at least at the zero, so exact
     signals have a finite contrast.
     """
     body = power[1:]
     strongest = float(body.max())
     zero = strongest * 10 ** (_FLOOR_DB / 10)
     alive = np.flatnonzero(body > zero) + 1
-    period = int(np.gcd.reduce(alive)) if alive.size else 1
-    floor = float(max(np.median(power[period::period]), zero))
+    period = int(np.gcd.reduce(np.diff(alive))) if alive.size > 1 else 1
+    period = max(period, 1)
+    residue = int(alive[0] % period) if alive.size else 0
+    start = residue if residue > 0 else period
+    floor = float(max(np.median(power[start::period]), zero))
     threshold = max(
         floor * 10 ** (min_contrast_db / 10), strongest * 10 ** (-dynamic_range_db / 10)
     )
-    return _Levels(floor, strongest, threshold, period)
+    return _Levels(floor, strongest, threshold, period, residue)
 
 
 def _detection(
@@ -318,18 +328,21 @@ def _detection(
         min_contrast_db=float(settings[0]),
         dynamic_range_db=float(settings[1]),
         period_multiple=lv.period_multiple,
+        residue=lv.residue,
         k=k,
         contrast_db=10 * np.log10(power[k] / lv.floor),
     )
 
 
-def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64]) -> str | None:
+def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64], period: int) -> str | None:
     """Describe the spread of power around the lines, or ``None`` if the lines are clean.
 
     Two signs of a window that is not a whole number of periods: clusters of three or more
     adjacent bins above the detection level (the main lobe and sidelobes of a strong
     component), and, around the five strongest lines, bins 1-2 away carrying far more power
-    than bins 8-24 away (leakage decays as 1 / distance^2; a noise floor is flat).
+    than bins 8-24 away (leakage decays as 1 / distance^2; a noise floor is flat). Distances
+    count in steps of ``period`` (:func:`_levels`' ``P``): a signal that repeats ``P`` times
+    in the window has nothing between those bins, so they say nothing about leakage.
     """
     breaks = np.flatnonzero(np.diff(lines) != 1)
     starts = np.r_[0, breaks + 1]
@@ -345,8 +358,9 @@ def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64]) -> str | None
     is_line = np.zeros(nb, dtype=bool)
     is_line[lines] = True
     top = lines[np.argsort(power[lines])[::-1][:5]]
-    near = [j for k in top for d in (1, 2) for j in (k - d, k + d) if 0 < j < nb]
-    far = [j for k in top for d in range(8, 25) for j in (k - d, k + d) if 0 < j < nb]
+    p = period
+    near = [j for k in top for d in (p, 2 * p) for j in (k - d, k + d) if 0 < j < nb]
+    far = [j for k in top for d in range(8 * p, 25 * p, p) for j in (k - d, k + d) if 0 < j < nb]
     near = [j for j in near if not is_line[j]]
     far = [j for j in far if not is_line[j]]
     if not near or not far:
@@ -364,9 +378,18 @@ def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64]) -> str | None
 
 
 def _check_leakage(
-    name: str, power: NDArray[np.float64], lines: NDArray[np.int64], n: int, dt: float
+    name: str,
+    power: NDArray[np.float64],
+    lines: NDArray[np.int64],
+    n: int,
+    dt: float,
+    period: int = 1,
 ) -> None:
-    spread = _leakage(power, lines)
+    if period > 1:
+        # Every bin off r + j P is at the double-precision zero: x(t + N/P) = x(t) e^{2 pi j r/P},
+        # the window holds a whole number of the signal's periods, so it cannot leak.
+        return
+    spread = _leakage(power, lines, period)
     if spread is not None:
         raise LeakageError(
             f"{name} shows spectral leakage ({spread}): the window of {n} samples of {dt:g} s "
@@ -376,13 +399,13 @@ def _check_leakage(
         )
 
 
-def _check_settings(min_contrast_db: float, dynamic_range_db: float) -> tuple[float, float]:
-    for label, v in (("min_contrast_db", min_contrast_db), ("dynamic_range_db", dynamic_range_db)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v!r}")
-        if not (np.isfinite(v) and v > 0):
-            raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v}")
-    return float(min_contrast_db), float(dynamic_range_db)
+def _check_db(label: str, v: float) -> float:
+    """A positive, finite level setting [dB], or :class:`ForcingFrequencyError` naming it."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v!r}")
+    if not (np.isfinite(v) and v > 0):
+        raise ForcingFrequencyError(f"{label} must be a positive number [dB]; got {v}")
+    return float(v)
 
 
 def _detect_lines(
@@ -401,7 +424,7 @@ def _detect_lines(
             f"spectrum); the strongest bin is only {_db(lv.strongest / lv.floor):.1f} dB above "
             f"it. Give the bins explicitly or lower min_contrast_db"
         )
-    _check_leakage(name, power, lines, n, dt)
+    _check_leakage(name, power, lines, n, dt, lv.period_multiple)
     if n % 2 == 0 and lines[-1] == n // 2:
         raise SamplingError(
             f"{name} has power at the Nyquist bin ({np.pi / dt:.4g} rad/s): the sampling "
@@ -430,7 +453,7 @@ def _check_given_bins(
             f"spectrum) and within {settings[1]:g} dB of the strongest line"
         )
     lines = np.flatnonzero(power > lv.threshold)
-    _check_leakage(name, power, lines, f.size, dt)
+    _check_leakage(name, power, lines, f.size, dt, lv.period_multiple)
     extra = np.setdiff1d(lines, k)
     if extra.size:
         raise ForcingFrequencyError(
@@ -572,8 +595,11 @@ def input_frequencies(
         A line at or above the Nyquist frequency.
     """
     dt = check_dt(dt)
-    settings = _check_settings(min_contrast_db, dynamic_range_db)
-    margin = _check_settings(overlap_margin_db, 1.0)[0]
+    settings = (
+        _check_db("min_contrast_db", min_contrast_db),
+        _check_db("dynamic_range_db", dynamic_range_db),
+    )
+    margin = _check_db("overlap_margin_db", overlap_margin_db)
     arrays = {"ft": as_signal("ft", ft), "fd": as_signal("fd", fd)}
     shape = check_same_shape(arrays)
     avg = {name: (a if a.ndim == 1 else a.mean(axis=0)) for name, a in arrays.items()}
