@@ -278,18 +278,7 @@ def _line_spectrum(f: NDArray[np.float64]) -> NDArray[np.float64]:
     return power
 
 
-@dataclass(frozen=True)
-class _Levels:
-    """Floor, strongest bin and detection threshold of one spectrum [signal unit^2]."""
-
-    floor: float
-    strongest: float
-    threshold: float
-    period_multiple: int
-    residue: int
-
-
-def _levels(power: NDArray[np.float64], min_contrast_db: float, dynamic_range_db: float) -> _Levels:
+def _levels(power: NDArray[np.float64], settings: tuple[float, float]) -> LineDetection:
     """The floor and the detection threshold of a line spectrum (module docstring).
 
     The bins above the double-precision zero (``_FLOOR_DB`` below the strongest bin) lie on
@@ -299,7 +288,7 @@ def _levels(power: NDArray[np.float64], min_contrast_db: float, dynamic_range_db
     error is half-wave antisymmetric too, ``r = 1``) has its rounding error there only, the
     other bins at the zero, whose median would be no floor at all. Any noise that does not
     repeat in the window gives ``P = 1``. The floor is held at least at the zero, so exact
-    signals have a finite contrast.
+    signals have a finite contrast. Returns the levels, with no lines yet (:func:`_found`).
     """
     body = power[1:]
     strongest = float(body.max())
@@ -310,28 +299,16 @@ def _levels(power: NDArray[np.float64], min_contrast_db: float, dynamic_range_db
     residue = int(alive[0] % period) if alive.size else 0
     start = residue if residue > 0 else period
     floor = float(max(np.median(power[start::period]), zero))
-    threshold = max(
-        floor * 10 ** (min_contrast_db / 10), strongest * 10 ** (-dynamic_range_db / 10)
-    )
-    return _Levels(floor, strongest, threshold, period, residue)
+    threshold = max(floor * 10 ** (settings[0] / 10), strongest * 10 ** (-settings[1] / 10))
+    none = np.zeros(0, dtype=np.int64)
+    return LineDetection("", floor, strongest, threshold, *settings, period, residue, none, none)
 
 
-def _detection(
-    name: str, power: NDArray[np.float64], lv: _Levels, k: NDArray[np.int64], settings: tuple
+def _found(
+    name: str, power: NDArray[np.float64], lv: LineDetection, k: NDArray[np.int64]
 ) -> LineDetection:
-    """The :class:`LineDetection` record of lines ``k`` found with levels ``lv``."""
-    return LineDetection(
-        name=name,
-        floor=lv.floor,
-        strongest=lv.strongest,
-        threshold=lv.threshold,
-        min_contrast_db=float(settings[0]),
-        dynamic_range_db=float(settings[1]),
-        period_multiple=lv.period_multiple,
-        residue=lv.residue,
-        k=k,
-        contrast_db=10 * np.log10(power[k] / lv.floor),
-    )
+    """The levels ``lv`` with the lines ``k`` of signal ``name`` and their contrast."""
+    return replace(lv, name=name, k=k, contrast_db=10 * np.log10(power[k] / lv.floor))
 
 
 def _leakage(power: NDArray[np.float64], lines: NDArray[np.int64], period: int) -> str | None:
@@ -415,7 +392,7 @@ def _detect_lines(
     n = f.size
     check_not_constant(name, f)
     power = _line_spectrum(f)
-    lv = _levels(power, *settings)
+    lv = _levels(power, settings)
     lines = np.flatnonzero(power > lv.threshold)
     if lv.strongest <= lv.floor * 10 ** (settings[0] / 10):
         raise ForcingFrequencyError(
@@ -431,7 +408,7 @@ def _detect_lines(
             f"(dt = {dt} s) is too slow for its highest frequency; expected all lines below "
             f"pi/dt"
         )
-    return _detection(name, power, lv, lines.astype(np.int64), settings)
+    return _found(name, power, lv, lines.astype(np.int64))
 
 
 def _check_given_bins(
@@ -444,7 +421,7 @@ def _check_given_bins(
     """Check that ``f`` has its lines exactly at the given bins ``k``."""
     check_not_constant(name, f)
     power = _line_spectrum(f)
-    lv = _levels(power, *settings)
+    lv = _levels(power, settings)
     missing = k[power[k] <= lv.threshold]
     if missing.size:
         raise ForcingFrequencyError(
@@ -460,7 +437,7 @@ def _check_given_bins(
             f"{name} has forcing lines at bin(s) {extra[:10].tolist()} that are not among the "
             f"given bins {k.tolist()}; expected the given bins to list every line"
         )
-    return _detection(name, power, lv, k, settings)
+    return _found(name, power, lv, k)
 
 
 def _given_bins(name: str, given: ArrayLike | Multisine, n: int, dt: float) -> NDArray[np.int64]:
