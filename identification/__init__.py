@@ -3,7 +3,11 @@
 Works on recorded :class:`~identification.episode.Episode` objects, whoever flew them; imports
 neither :mod:`mlid_env` nor :mod:`agents`. One module per concept:
 
-* :mod:`~identification.episode` -- recorded runs and their files;
+* :mod:`~identification.recipe` -- the identification recipe (:class:`IdentificationSettings`),
+  applied by :mod:`~identification.pipeline` (:func:`identify`: FC and ARX at the detected
+  input frequencies, stable ARX structures pooled over runs) -- the validated entry point;
+* :mod:`~identification.episode` -- recorded runs and their files, with
+  :mod:`~identification.window` (the last whole forcing periods of a trial);
 * :mod:`~identification.multisine` -- forcing-function definitions;
 * :mod:`~identification.pilot_model` -- pilot-model parameters and analytic FRFs;
 * :mod:`~identification.frf` -- the FRF estimate result object;
@@ -39,6 +43,8 @@ from identification.pilot_model import (
     PilotModelParameters,
     hc_frf,
 )
+from identification.pipeline import Identification, cross_validation_vaf, identify
+from identification.recipe import IdentificationSettings, load_recipe
 
 __all__ = [
     "FIT_PARAMETER_NAMES",
@@ -47,12 +53,15 @@ __all__ = [
     "Episode",
     "EpisodeFormatError",
     "FrequencyResponseEstimate",
+    "Identification",
+    "IdentificationSettings",
     "Multisine",
     "PilotModelFit",
     "PilotModelFitBatch",
     "PilotModelParameters",
     "arx_identify",
     "coherence",
+    "cross_validation_vaf",
     "crossover",
     "crossover_of",
     "fc_identify",
@@ -61,5 +70,7 @@ __all__ = [
     "fit_pilot_model_batch",
     "frf_statistics",
     "hc_frf",
+    "identify",
+    "load_recipe",
     "pem_identify",
 ]

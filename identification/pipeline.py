@@ -44,6 +44,7 @@ __all__ = [
     "arx_estimate",
     "cross_validation_vaf",
     "identify",
+    "select_recipe_window",
     "working_rate",
 ]
 
@@ -230,12 +231,12 @@ def arx_estimate(
         parts = [_one_fit(m, w, u[i], e[i], x[i]) for i, m in enumerate(models)]
         fits = {k: np.stack([p[k] for p in parts]) for k in parts[0]}
         model: Any = models
-        order_record: Any = [list(o) for o in structure.orders]
+        order_record: Any = [ArxOrders(*o).to_dict() for o in structure.orders]
     else:
         chosen = tuple(orders) if orders is not None else tuple(structure.pooled_orders)
         model = arx_fit(u, e, x, ep.dt, chosen)
         fits = _one_fit(model, w, u, e, x)
-        order_record = list(chosen)
+        order_record = ArxOrders(*chosen).to_dict()
     stable = np.atleast_1d(fits.pop("stable"))
     vaf = np.atleast_1d(simulated_vaf(u, fits.pop("u_sim")))
     one = episode.u.ndim == 1 or recipe.average
@@ -248,7 +249,6 @@ def arx_estimate(
         "dt_original": episode.dt,
         "anti_alias_cutoff": recipe.anti_alias_cutoff if ep is not episode else None,
         "orders": order_record,
-        "orders_names": list(ArxOrders._fields),
         "structure": None if structure is None else structure.to_dict(),
         "stable": squeeze(stable).tolist() if not one else bool(stable[0]),
         "vaf_percent": to_jsonable(squeeze(vaf)),
@@ -316,6 +316,8 @@ def identify(
     recipe: IdentificationSettings | str | None = None,
     *,
     arx_orders: ArxOrders | tuple[int, ...] | None = None,
+    omega: ArrayLike | None = None,
+    period: float | None = None,
 ) -> Identification:
     """Identify ``Hpe`` and ``Hpx`` of one condition with ``recipe`` (see the module notes).
 
@@ -328,6 +330,11 @@ def identify(
         recipe when left out.
     arx_orders : ArxOrders, optional
         A structure chosen beforehand for this condition (skips the search).
+    omega : array_like, optional
+        Frequencies [rad/s] of the ARX estimate instead of the input frequencies (FC stays
+        at the input frequencies); must lie below the working Nyquist frequency.
+    period : float, optional
+        The forcing period [s] for the window selection, for a record without definitions.
 
     Returns
     -------
@@ -343,17 +350,13 @@ def identify(
         raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
     recipe = load_recipe(recipe)
     notes: list[str] = []
-    window = None
-    if recipe.window == "last-periods":
-        from identification.window import select_window
-
-        episode, info = select_window(episode)
-        window = info.to_dict()
+    episode, window = select_recipe_window(episode, recipe, period, notes)
     if recipe.average and episode.u.ndim == 2:
         from identification.fourier import _average_runs
 
         notes.append(f"averaged {episode.n_runs} runs in the time domain (Sec. III.D)")
         episode = _average_runs(episode)
+    arx_w = None if omega is None else _checked_omega(omega)
     omega, source, freqs = _frequencies(episode, recipe)
     notes.append(f"frequencies: {omega.size} input frequencies {source}")
     fc = None
@@ -373,7 +376,8 @@ def identify(
         )
     arx = None
     if "arx" in recipe.methods:
-        arx = arx_estimate(episode, omega, recipe, band=float(omega.max()), orders=arx_orders)
+        w_arx = omega if arx_w is None else arx_w
+        arx = arx_estimate(episode, w_arx, recipe, band=float(omega.max()), orders=arx_orders)
         st = arx.estimate.settings
         notes.append(f"ARX at {st['rate_hz']:g} Hz, orders {st['orders']}")
         n_bad = int((~arx.stable).sum())
@@ -382,6 +386,39 @@ def identify(
                 f"{n_bad} of {arx.stable.size} ARX models unstable: flagged, estimates NaN"
             )
     return Identification(recipe=recipe, omega=omega, fc=fc, arx=arx, window=window, notes=notes)
+
+
+def _checked_omega(omega: ArrayLike) -> NDArray[np.float64]:
+    w = np.asarray(omega, dtype=float)
+    if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise InputError(f"omega must be a 1-D array of positive frequencies [rad/s]; got {w}")
+    return np.sort(w)
+
+
+def select_recipe_window(
+    episode: Episode, recipe: IdentificationSettings, period: float | None, notes: list[str]
+) -> tuple[Episode, dict[str, Any] | None]:
+    """The recipe's window of ``episode`` and its record (``None``: the record as given).
+
+    Appends what was decided to ``notes``; raises the window's error only where the recipe
+    asks for ``"last-periods"``.
+    """
+    from identification.window import WindowError, select_window
+
+    if recipe.window == "all":
+        return episode, None
+    try:
+        ep, info = select_window(episode, period=period)
+    except WindowError as exc:
+        if recipe.window == "last-periods":
+            raise
+        notes.append(f"window: the record as given, {episode.n_samples} samples ({exc})")
+        return episode, None
+    notes.append(
+        f"window: the last {info.periods} period(s) of {info.period:.6g} s from "
+        f"t = {info.start:.6g} s (period {info.source})"
+    )
+    return ep, info.to_dict()
 
 
 def cross_validation_vaf(

@@ -93,9 +93,12 @@ class IdentificationSettings:
         input frequencies).
     dense_low, dense_points : float [rad/s], int
         The dense grid.
-    window : {"all", "last-periods"}
+    window : {"auto", "last-periods", "all"}
         ``"last-periods"``: the last whole number of forcing periods of the record (run-in
-        dropped, :func:`identification.window.select_window`); ``"all"``: the record as given.
+        dropped, :func:`identification.window.select_window`); ``"all"``: the record as
+        given; ``"auto"``: the last whole periods where the period is known (definitions,
+        given) or detectable (a record of more than one period), else the record as given
+        (a record of exactly one period, as the paper's), stated in the result's notes.
     fc_interpolation : str
         Eq. (2)'s interpolation (:data:`identification.fourier_interpolation.INTERPOLATIONS`).
     fc_magnitude_variance : {"paper", "circular"}
@@ -139,7 +142,7 @@ class IdentificationSettings:
     frequencies: str = "input"
     dense_low: float = 0.1
     dense_points: int = 100
-    window: str = "all"
+    window: str = "auto"
     fc_interpolation: str = "linear-complex"
     fc_magnitude_variance: str = "circular"
     fc_epsilon: float = 0.01
@@ -177,7 +180,7 @@ class IdentificationSettings:
         _choice("frequencies", self.frequencies, FREQUENCIES)
         _number("dense_low", self.dense_low, 1e-6, 1e6)
         _whole("dense_points", self.dense_points, 2)
-        _choice("window", self.window, ("all", "last-periods"))
+        _choice("window", self.window, ("auto", "last-periods", "all"))
         _choice("fc_interpolation", self.fc_interpolation, tuple(INTERPOLATIONS))
         _choice("fc_magnitude_variance", self.fc_magnitude_variance, ("paper", "circular"))
         _number("fc_epsilon", self.fc_epsilon, 1e-9, 0.5)
@@ -221,6 +224,7 @@ class IdentificationSettings:
         """Exactly the recipe of the seed paper's Monte Carlo study (``mlid reproduce``)."""
         return cls(
             name="paper",
+            window="all",
             arx_rate=10.0,
             anti_alias_cutoff=1.0,
             stability="any",
