@@ -209,27 +209,11 @@ def arx_estimate(
         ep = resample_episode(episode, rate, max_input_omega=band, cutoff=recipe.anti_alias_cutoff)
     stacked = ep.stacked()
     u, e, x = stacked.u, stacked.e, stacked.x
-    grid = recipe.grid(ep.dt)
-    structure = None
-    if orders is None and recipe.fixed_orders is not None:
-        orders = recipe.fixed_orders
-    if orders is None:
-        n_sel = min(recipe.selection_runs, u.shape[0])
-        structure = select_structure(
-            u[:n_sel],
-            e[:n_sel],
-            x[:n_sel],
-            ep.dt,
-            grid=grid,
-            criterion=recipe.criterion,
-            pooling=recipe.pooling,
-            stability=recipe.stability,
-            tries=recipe.stability_tries,
-        )
+    structure, orders = _structure(u, e, x, ep.dt, recipe, orders)
     if structure is not None and structure.pooling == "per-run" and u.shape[0] > 1:
         models = [arx_fit(u[i], e[i], x[i], ep.dt, structure.orders[i]) for i in range(u.shape[0])]
         parts = [_one_fit(m, w, u[i], e[i], x[i]) for i, m in enumerate(models)]
-        fits = {k: np.stack([p[k] for p in parts]) for k in parts[0]}
+        fits = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         model: Any = models
         order_record: Any = [ArxOrders(*o).to_dict() for o in structure.orders]
     else:
@@ -279,6 +263,30 @@ def arx_estimate(
         stable=stable,
         vaf_percent=vaf,
     )
+
+
+def _structure(
+    u: NDArray, e: NDArray, x: NDArray, dt: float, recipe: IdentificationSettings, orders: Any
+) -> tuple[StructureChoice | None, Any]:
+    """The structure: given, the recipe's fixed orders, or searched (pooled or per run)."""
+    if orders is None and recipe.fixed_orders is not None:
+        orders = recipe.fixed_orders
+    if orders is not None:
+        return None, orders
+    # Pooled: over the first selection_runs runs; per run: every run has its own search.
+    n_sel = min(recipe.selection_runs, u.shape[0]) if recipe.pooling == "pooled" else u.shape[0]
+    structure = select_structure(
+        u[:n_sel],
+        e[:n_sel],
+        x[:n_sel],
+        dt,
+        grid=recipe.grid(dt),
+        criterion=recipe.criterion,
+        pooling=recipe.pooling,
+        stability=recipe.stability,
+        tries=recipe.stability_tries,
+    )
+    return structure, None
 
 
 def _one_fit(model: Any, w: NDArray, u: NDArray, e: NDArray, x: NDArray) -> dict[str, Any]:
