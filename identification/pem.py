@@ -454,6 +454,7 @@ def pem_identify(
     resample_to: float | None = None,
     max_input_omega: float | None = None,
     max_lag: int = 25,
+    max_nfev: int = 400,
 ) -> FrequencyResponseEstimate:
     """Identify ``Hpe`` and ``Hpx`` with a MISO ARMAX, OE or Box-Jenkins model.
 
@@ -480,13 +481,26 @@ def pem_identify(
     average, omega, resample_to, max_input_omega, max_lag
         As for :func:`~identification.arx.arx_identify` (Sec. III.D averaging, FRF
         frequencies [rad/s], new rate [Hz], input band [rad/s], whiteness lags [samples]).
+    max_nfev : int
+        Limit of residual evaluations per run.
+
+    Returns
+    -------
+    FrequencyResponseEstimate
+        A run whose model is not usable is not returned as an estimate: its ``Hpe``,
+        ``Hpx`` and standard deviations are NaN and ``flags`` say why, per run and frequency:
+        ``"unstable"`` (roots of ``A``, ``C`` or ``F`` on or outside the unit circle: the
+        simulation or the predictor diverges; the same rule as the ARX path of
+        :func:`identification.pipeline.identify`) and ``"at_evaluation_limit"`` (the
+        minimisation stopped at ``max_nfev`` evaluations: not a minimum). ``settings`` holds
+        ``stable``, ``at_evaluation_limit`` and ``usable`` per run.
     """
     s = _check_structure(structure)
     criterion = check_criterion(criterion)
     ep, w, settings = prepare_episode(episode, average, resample_to, max_input_omega, omega)
     settings["structure"] = s
     fits = [
-        _fit_run(ep.run(i), w, s, orders, arx_orders, grid, criterion, max_lag)
+        _fit_run(ep.run(i), w, s, orders, arx_orders, grid, criterion, max_lag, max_nfev)
         for i in range(ep.n_runs)
     ]
     one = ep.u.ndim == 1
@@ -504,6 +518,19 @@ def pem_identify(
 
     wts = pick("whiteness")
     std_arr = {k: stack_std(k) for k in fits[0]["stds"]}
+    unstable = ~np.array([f["stable"] for f in fits])
+    at_limit = np.array([f["at_evaluation_limit"] for f in fits])
+    bad = unstable | at_limit
+    Hpe, Hpx = stack("Hpe"), stack("Hpx")
+    shape = np.shape(Hpe)
+
+    def per_freq(v: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        return np.broadcast_to((v[0] if one else v[:, None]), shape).copy()
+
+    bad_f = per_freq(bad)
+    Hpe, Hpx = np.where(bad_f, np.nan, Hpe), np.where(bad_f, np.nan, Hpx)
+    std_arr = {k: np.where(bad_f, np.nan, v) for k, v in std_arr.items()}
+    flags = {"unstable": per_freq(unstable), "at_evaluation_limit": per_freq(at_limit)}
     settings.update(
         to_jsonable(
             {
@@ -513,12 +540,15 @@ def pem_identify(
                 "least-squares initial conditions, not the one-step prediction",
                 "noise_variance": pick("noise_variance"),
                 "converged": pick("converged"),
+                "stable": pick("stable"),
+                "at_evaluation_limit": pick("at_evaluation_limit"),
+                "usable": (not bool(bad[0])) if one else (~bad).tolist(),
                 "whiteness": wts if one else {k: [d[k] for d in wts] for k in wts[0]},
             }
         )
     )
     return FrequencyResponseEstimate(
-        omega=w, Hpe=stack("Hpe"), Hpx=stack("Hpx"), method=s, settings=settings, **std_arr
+        omega=w, Hpe=Hpe, Hpx=Hpx, method=s, settings=settings, flags=flags, **std_arr
     )
 
 
@@ -531,16 +561,19 @@ def _fit_run(
     grid: ArxGrid | None,
     criterion: str,
     max_lag: int,
+    max_nfev: int,
 ) -> dict[str, Any]:
-    """One run of :func:`pem_identify`: orders, fit, FRFs, VAF and whiteness."""
+    """One run of :func:`pem_identify`: orders, fit, FRFs, VAF, whiteness and usability."""
     if orders is None:
         if arx_orders is None:
             arx_orders = arx_order_search(
                 r.u, r.e, r.x, r.dt, grid=grid, criterion=criterion
             ).orders
         orders = PemOrders.for_structure(structure, arx_orders)
-    m = pem_fit(r.u, r.e, r.x, r.dt, structure, orders)
+    m = pem_fit(r.u, r.e, r.x, r.dt, structure, orders, max_nfev=max_nfev)
     Hpe, Hpx = m.frf(w)
+    polys = [m.A, m.C, m.F]
+    stable = all(np.all(np.abs(np.roots(c)) < 1) for c in polys if np.size(c) > 1)
     residuals = m.residuals(r.u, r.e, r.x)[orders.max_lag :]
     return {
         "Hpe": Hpe,
@@ -551,4 +584,6 @@ def _fit_run(
         "noise_variance": m.noise_variance,
         "whiteness": whiteness_test(residuals, max_lag).to_dict(),
         "converged": m.success,
+        "stable": bool(stable),
+        "at_evaluation_limit": bool(m.nfev >= max_nfev),
     }

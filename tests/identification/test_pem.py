@@ -10,6 +10,8 @@ many standard deviations.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -123,3 +125,24 @@ def test_bad_pem_input_is_refused(paper_10hz) -> None:
         pem_fit(u, e, x, DT, "oe", (1, 1, 1, 0, 0))
     with pytest.raises(OrderError, match="nb_e must be >= 1"):
         PemOrders(nb_e=0)
+
+
+def test_unusable_pem_runs_are_flagged_not_returned(paper_10hz) -> None:
+    """A fit stopped at the evaluation limit is not a minimum: NaN and flagged, per run.
+
+    Known by construction: with ``max_nfev=2`` no Box-Jenkins minimisation of 26+ parameters
+    can end within the limit, so every run is flagged ``at_evaluation_limit``; with the default
+    limit the runs that are usable carry finite estimates and no flag.
+    """
+    ep = paper_10hz.stacked()
+    first = {s: getattr(ep, s)[:3] for s in ("ft", "fd", "e", "u", "x")}
+    three = dataclasses.replace(ep, n=None, **first)
+    est = pem_identify(three, structure="bj", arx_orders=(8, 8, 8, 3, 2), max_nfev=2)
+    assert est.flags["at_evaluation_limit"].all()
+    assert np.isnan(est.Hpe).all() and np.isnan(est.std_mag_Hpe).all()
+    assert est.settings["usable"] == [False, False, False]
+    est = pem_identify(three, structure="armax", arx_orders=(8, 8, 8, 3, 2))
+    usable = np.array(est.settings["usable"])
+    bad = est.flags["unstable"] | est.flags["at_evaluation_limit"]
+    assert np.array_equal(bad[:, 0], ~usable)
+    assert np.all(np.isfinite(est.Hpe[usable])) and np.all(np.isnan(est.Hpe[~usable]))
