@@ -151,7 +151,9 @@ def fit_pilot_model(
     Returns
     -------
     PilotModelFit
-        With the CRLB of Eq. (A4) at the solution.
+        With the CRLB of Eq. (A4) at the solution and ``on_bound``, the parameters that
+        ended on a bound (``settings.bound_tolerance``): their values are the bounds', and
+        their CRLB, a curvature at an interior minimum, does not apply to them.
 
     Examples
     --------
@@ -203,6 +205,7 @@ def fit_pilot_model(
         converged=bool(best.status > 0),
         n_iterations=int(best.nfev),
         settings=_record(s, p, "scipy.optimize.least_squares(trf)", starts.shape[0]),
+        on_bound=dict(zip(FIT_PARAMETER_NAMES, s.on_bound(best.x).tolist(), strict=True)),
     )
 
 
@@ -238,7 +241,8 @@ def fit_pilot_model_batch(
     Returns
     -------
     PilotModelFitBatch
-        Arrays over runs; ``.run(i)`` gives a :class:`PilotModelFit`.
+        Arrays over runs (``on_bound`` of shape (runs, 7), ``any_on_bound``); ``.run(i)``
+        gives a :class:`PilotModelFit`.
     """
     s, p, x0, tv1, tv2 = _setup(
         omega, Hpe, Hpx, std_Hpe, std_Hpx, start, tau_v1, tau_v2, settings, batched=True
@@ -277,6 +281,7 @@ def fit_pilot_model_batch(
         tau_v1=tv1,
         tau_v2=tv2,
         settings=_record(s, p, "batched Levenberg-Marquardt (numpy)", n_starts),
+        on_bound=s.on_bound(theta),
     )
 
 

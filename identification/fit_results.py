@@ -2,6 +2,10 @@
 
 Both write strict JSON through :mod:`identification.jsonio` (NaN, e.g. the bound of a
 singular information matrix, becomes ``null``) and read it back with ``null`` as NaN.
+
+Both say which fitted parameters ended on a bound of the fit (``on_bound``, ``any_on_bound``,
+``at_bounds``; the rule and its tolerance in :mod:`identification.fit_settings`): such a
+value is the bound's, not an estimate.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
+from identification.fit_settings import FitSettings
 from identification.jsonio import float_or_nan, to_jsonable
 from identification.metrics import Crossover, crossover, crossover_of
 from identification.pilot_model import (
@@ -35,6 +40,13 @@ def _names_dict(values: NDArray[np.float64]) -> dict[str, float]:
 
 #: Fields that both result types carry under the same name and JSON key.
 _SHARED_FIELDS = ("cost", "vaf_Hpe", "vaf_Hpx", "converged", "n_iterations", "settings")
+
+_SIDE_NAMES = {-1: "lower", 1: "upper"}
+
+
+def _sides(theta: NDArray[np.float64], settings: Mapping[str, Any]) -> NDArray[np.int8]:
+    """-1/0/+1 per parameter: on the lower bound, on none, on the upper bound of ``settings``."""
+    return FitSettings.from_record(settings).bound_sides(theta)
 
 
 def _require(d: Mapping[str, Any], keys: set[str], what: str) -> None:
@@ -68,6 +80,10 @@ class PilotModelFit:
     settings : dict
         :meth:`FitSettings.to_json_dict` plus ``solver``, ``weights``, ``n_frequencies``,
         ``n_starts``.
+    on_bound : dict of str to bool, optional
+        Each fitted parameter ended on a bound of the fit (within ``bound_tolerance`` of the
+        range; :mod:`identification.fit_settings`). Left out, it is found from the parameters
+        and the bounds in ``settings`` (the defaults where ``settings`` has none).
     """
 
     parameters: PilotModelParameters
@@ -79,11 +95,38 @@ class PilotModelFit:
     converged: bool
     n_iterations: int
     settings: dict[str, Any] = field(default_factory=dict)
+    on_bound: dict[str, bool] | None = None
+
+    def __post_init__(self) -> None:
+        if self.on_bound is None:
+            flags = _sides(self.theta, self.settings) != 0
+            object.__setattr__(
+                self,
+                "on_bound",
+                {n: bool(v) for n, v in zip(FIT_PARAMETER_NAMES, flags, strict=True)},
+            )
 
     @property
     def theta(self) -> NDArray[np.float64]:
         """The seven fitted parameters in :data:`FIT_PARAMETER_NAMES` order."""
         return self.parameters.fit_vector()
+
+    @property
+    def any_on_bound(self) -> bool:
+        """Some fitted parameter ended on a bound (the fit is not an interior minimum)."""
+        assert self.on_bound is not None  # set in __post_init__
+        return any(self.on_bound.values())
+
+    @property
+    def at_bounds(self) -> dict[str, str]:
+        """The parameters on a bound: name -> ``"lower"`` or ``"upper"`` (empty when none)."""
+        sides = _sides(self.theta, self.settings)
+        assert self.on_bound is not None
+        return {
+            n: _SIDE_NAMES.get(int(s), "bound")
+            for n, s in zip(FIT_PARAMETER_NAMES, sides, strict=True)
+            if self.on_bound[n]
+        }
 
     def crossovers(self, Kc: float = KC_DEFAULT) -> dict[str, Crossover]:
         """Crossover and phase margin of ``Hpe Hc`` and ``Hpx Hc`` of the fitted model.
@@ -103,8 +146,10 @@ class PilotModelFit:
     def to_json_dict(self) -> dict[str, Any]:
         """Strict-JSON dict ``{"parameters", "fixed", "crlb", "crlb_std", "cost", ...}``.
 
-        NaN and infinities are ``None``. Callers may add keys (e.g. ``"crossover_rad_s"``):
-        :meth:`from_json_dict` ignores them.
+        NaN and infinities are ``None``. ``"on_bound"`` (name -> bool), ``"any_on_bound"``
+        and ``"at_bounds"`` (name -> ``"lower"``/``"upper"``) say which parameters ended on
+        a bound. Callers may add keys (e.g. ``"crossover_rad_s"``): :meth:`from_json_dict`
+        ignores them.
         """
         p = self.parameters
         return to_jsonable(
@@ -113,6 +158,9 @@ class PilotModelFit:
                 "fixed": {"tau_v1": p.tau_v1, "tau_v2": p.tau_v2},
                 "crlb": dict(self.crlb),
                 "crlb_std": dict(self.crlb_std),
+                "on_bound": dict(self.on_bound or {}),
+                "any_on_bound": self.any_on_bound,
+                "at_bounds": self.at_bounds,
                 **{k: getattr(self, k) for k in _SHARED_FIELDS},
             }
         )
@@ -125,7 +173,8 @@ class PilotModelFit:
         ----------
         d : mapping
             A dict as :meth:`to_json_dict` writes it; at least ``"parameters"``, ``"crlb"``
-            and ``"cost"``.
+            and ``"cost"``. Without ``"on_bound"`` (a file of an older version) the flags
+            are found from the parameters and the bounds in ``"settings"``.
 
         Raises
         ------
@@ -146,6 +195,11 @@ class PilotModelFit:
             converged=bool(d.get("converged", True)),
             n_iterations=int(d.get("n_iterations", 0)),
             settings=dict(d.get("settings") or {}),
+            on_bound=(
+                None
+                if d.get("on_bound") is None
+                else {n: bool(d["on_bound"][n]) for n in FIT_PARAMETER_NAMES}
+            ),
         )
 
 
@@ -172,6 +226,9 @@ class PilotModelFitBatch:
         Held vestibular time constants [s], Eq. (19).
     settings : dict
         As in :class:`PilotModelFit`.
+    on_bound : ndarray of bool, shape (runs, 7), optional
+        Each run's fitted parameters that ended on a bound (as in :class:`PilotModelFit`);
+        left out, found from ``theta`` and the bounds in ``settings``.
     """
 
     theta: NDArray[np.float64]
@@ -184,11 +241,26 @@ class PilotModelFitBatch:
     tau_v1: float = _TABLE1.tau_v1
     tau_v2: float = _TABLE1.tau_v2
     settings: dict[str, Any] = field(default_factory=dict)
+    on_bound: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.on_bound is None:
+            object.__setattr__(self, "on_bound", _sides(self.theta, self.settings) != 0)
+        elif np.shape(self.on_bound) != np.shape(self.theta):
+            raise InputError(
+                f"on_bound must have the shape of theta {np.shape(self.theta)}; "
+                f"got {np.shape(self.on_bound)}"
+            )
 
     @property
     def n_runs(self) -> int:
         """Number of runs."""
         return int(self.theta.shape[0])
+
+    @property
+    def any_on_bound(self) -> NDArray[np.bool_]:
+        """Per run: some fitted parameter ended on a bound, shape (runs,)."""
+        return np.any(self.on_bound, axis=1)
 
     @property
     def crlb_std(self) -> NDArray[np.float64]:
@@ -228,6 +300,10 @@ class PilotModelFitBatch:
             converged=bool(self.converged[i]),
             n_iterations=int(self.n_iterations[i]),
             settings=self.settings,
+            on_bound={
+                n: bool(v)
+                for n, v in zip(FIT_PARAMETER_NAMES, np.asarray(self.on_bound)[i], strict=True)
+            },
         )
 
     def mean(self) -> dict[str, float]:
@@ -238,15 +314,25 @@ class PilotModelFitBatch:
         """Sample standard deviation (``ddof=1``) of each parameter over runs."""
         return _names_dict(self.theta.std(axis=0, ddof=1))
 
-    def mean_absolute_error(self, true_params: PilotModelParameters) -> dict[str, float]:
+    def mean_absolute_error(
+        self, true_params: PilotModelParameters, *, off_bounds: bool = False
+    ) -> dict[str, float]:
         """Mean over runs of ``|theta^ - theta_true|`` per parameter (Table 3 statistic).
 
         Parameters
         ----------
         true_params : PilotModelParameters
             The pilot that produced the data.
+        off_bounds : bool
+            Count only the runs whose fit has no parameter on a bound (:attr:`any_on_bound`
+            false): a value held by a bound is no estimate. NaN when there is none.
         """
-        return _names_dict(np.mean(np.abs(self.theta - true_params.fit_vector()), axis=0))
+        err = np.abs(self.theta - true_params.fit_vector())
+        if off_bounds:
+            err = err[~self.any_on_bound]
+        if err.shape[0] == 0:
+            return _names_dict(np.full(err.shape[1], np.nan))
+        return _names_dict(np.mean(err, axis=0))
 
     def crossovers(
         self, Kc: float = KC_DEFAULT, omega: ArrayLike | None = None
@@ -289,14 +375,18 @@ class PilotModelFitBatch:
     def to_json_dict(self) -> dict[str, Any]:
         """Strict-JSON dict of per-parameter lists over runs (NaN as ``None``).
 
-        ``{"parameters": {name: [...]}, "fixed": {...}, "crlb": {name: [...]}, "cost": [...],
-        ...}``.
+        ``{"parameters": {name: [...]}, "fixed": {...}, "crlb": {name: [...]},
+        "on_bound": {name: [...]}, "any_on_bound": [...], "cost": [...], ...}``.
         """
         return to_jsonable(
             {
                 "parameters": dict(zip(FIT_PARAMETER_NAMES, self.theta.T, strict=True)),
                 "fixed": {"tau_v1": self.tau_v1, "tau_v2": self.tau_v2},
                 "crlb": dict(zip(FIT_PARAMETER_NAMES, self.crlb.T, strict=True)),
+                "on_bound": dict(
+                    zip(FIT_PARAMETER_NAMES, np.asarray(self.on_bound).T, strict=True)
+                ),
+                "any_on_bound": self.any_on_bound,
                 **{k: getattr(self, k) for k in _SHARED_FIELDS},
             }
         )
@@ -309,8 +399,9 @@ class PilotModelFitBatch:
         ----------
         d : mapping
             Needs ``"parameters"`` and ``"crlb"`` (name to list over runs) and ``"cost"``;
-            other keys are optional, unknown ones ignored. Raises :class:`InputError` when a
-            required key is missing.
+            other keys are optional (without ``"on_bound"`` the flags are found from the
+            parameters and the bounds in ``"settings"``), unknown ones ignored. Raises
+            :class:`InputError` when a required key is missing.
         """
         _require(d, {"parameters", "crlb", "cost"}, "pilot-model fit batch")
 
@@ -331,4 +422,11 @@ class PilotModelFitBatch:
             tau_v1=float(fixed.get("tau_v1", _TABLE1.tau_v1)),
             tau_v2=float(fixed.get("tau_v2", _TABLE1.tau_v2)),
             settings=dict(d.get("settings") or {}),
+            on_bound=(
+                None
+                if d.get("on_bound") is None
+                else np.stack(
+                    [np.array(d["on_bound"][n], dtype=bool) for n in FIT_PARAMETER_NAMES], axis=1
+                )
+            ),
         )

@@ -26,21 +26,34 @@ arguments (Table 1's 0.10 s and 6.00 s when none is given, recorded in every res
   30 rad/s and other gains, delays and bands are fitted exactly from them (tested). For noisy
   estimates of a pilot whose neuromuscular mode lies well outside 6-24 rad/s (another
   manipulator, another task), a grid around it is the safer start.
+
+On a bound
+----------
+A fitted parameter within ``bound_tolerance`` (default 1e-6) of its bound range
+``high - low`` from a bound is *on* it (:meth:`FitSettings.bound_sides`): the fit stopped
+there because the bound held it, so the value is the bound's, not an estimate, and the bound
+of Eq. (A4) (a curvature at an interior minimum) does not describe it. Both solvers end such
+a parameter on the bound itself: the batched Levenberg-Marquardt method clips to the box (the
+distance is 0), scipy's trust-region reflective method stays strictly inside and stops within
+about 2e-13 of the range; in 200 runs of the seed paper's study the nearest parameter *not*
+held by a bound lay 3.7e-5 of its range (``Kv`` = 0.0037) away, so 1e-6 separates the two
+with a wide margin on either side.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
 from identification.pilot_model import FIT_PARAMETER_NAMES
 
-__all__ = ["DEFAULT_BOUNDS", "FitSettings"]
+__all__ = ["DEFAULT_BOUNDS", "FitSettings", "bound_sides"]
 
 #: Default bounds of the seven fitted parameters (units of ``PilotModelParameters.UNITS``);
 #: the project's choice, not the paper's (see the module notes).
@@ -95,12 +108,15 @@ class FitSettings:
     chunk_size : int
         Runs per vectorised chunk in :func:`~identification.fit.fit_pilot_model_batch`
         (memory).
+    bound_tolerance : float
+        A fitted parameter within this fraction of its bound range ``high - low`` from a
+        bound is on that bound (see the module notes), in [0, 0.5).
 
     Raises
     ------
     InputError
-        For bounds of unknown parameters, reversed or non-finite bounds, empty grids or
-        tolerances outside (0, 1).
+        For bounds of unknown parameters, reversed or non-finite bounds, empty grids,
+        tolerances outside (0, 1) or a ``bound_tolerance`` outside [0, 0.5).
     """
 
     bounds: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(DEFAULT_BOUNDS))
@@ -115,6 +131,7 @@ class FitSettings:
     crlb_normalisation: Literal["fisher", "paper"] = "fisher"
     crlb_residual_scaling: bool = False
     chunk_size: int = 2048
+    bound_tolerance: float = 1e-6
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bounds", _checked_bounds(self.bounds))
@@ -131,6 +148,8 @@ class FitSettings:
             )
         if not (0 < self.ftol < 1 and 0 < self.xtol < 1):
             raise InputError(f"ftol and xtol must lie in (0, 1); got {self.ftol}, {self.xtol}")
+        if not 0 <= self.bound_tolerance < 0.5:
+            raise InputError(f"bound_tolerance must lie in [0, 0.5); got {self.bound_tolerance}")
         if self.crlb_normalisation not in ("fisher", "paper"):
             raise InputError(
                 f"crlb_normalisation must be 'fisher' or 'paper'; got {self.crlb_normalisation!r}"
@@ -146,6 +165,50 @@ class FitSettings:
         """Upper bounds in :data:`FIT_PARAMETER_NAMES` order."""
         return np.array([self.bounds[n][1] for n in FIT_PARAMETER_NAMES])
 
+    def bound_sides(self, theta: ArrayLike) -> NDArray[np.int8]:
+        """Which bound each fitted parameter is on: -1 lower, +1 upper, 0 neither.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 7)
+            Fitted parameters in :data:`FIT_PARAMETER_NAMES` order; NaN (a failed fit) is on
+            no bound.
+
+        Returns
+        -------
+        ndarray of int8, shape (..., 7)
+            Within ``bound_tolerance`` of the range from the lower (-1) or upper (+1) bound.
+        """
+        return bound_sides(theta, self.lower, self.upper, self.bound_tolerance)
+
+    def on_bound(self, theta: ArrayLike) -> NDArray[np.bool_]:
+        """``bound_sides(theta) != 0``: each parameter is on one of its bounds, (..., 7).
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 7)
+            Fitted parameters in :data:`FIT_PARAMETER_NAMES` order.
+        """
+        return self.bound_sides(theta) != 0
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, Any] | None) -> FitSettings:
+        """The bounds and ``bound_tolerance`` of a result's ``settings`` record, as settings.
+
+        Parameters
+        ----------
+        record : mapping or None
+            A result's ``settings`` dict (:meth:`to_json_dict` plus how the fit was made);
+            what it lacks (an older file, a hand-made result) keeps its default.
+        """
+        record = record or {}
+        kwargs: dict[str, Any] = {}
+        if record.get("bounds") is not None:
+            kwargs["bounds"] = dict(record["bounds"])
+        if record.get("bound_tolerance") is not None:
+            kwargs["bound_tolerance"] = float(record["bound_tolerance"])
+        return cls(**kwargs)
+
     def to_json_dict(self) -> dict[str, Any]:
         """The settings as plain JSON types (bounds and grids as lists)."""
         d = dataclasses.asdict(self)
@@ -153,6 +216,33 @@ class FitSettings:
         for k in _GRIDS:
             d[k] = list(d[k])
         return d
+
+
+def bound_sides(
+    theta: ArrayLike, lower: ArrayLike, upper: ArrayLike, tolerance: float
+) -> NDArray[np.int8]:
+    """-1 where ``theta`` is within ``tolerance (upper - lower)`` of ``lower``, +1 of ``upper``.
+
+    Parameters
+    ----------
+    theta : array_like, shape (..., p)
+        Parameters; NaN is on neither bound (0).
+    lower, upper : array_like, shape (p,)
+        Bounds, ``lower < upper``.
+    tolerance : float
+        Fraction of the range ``upper - lower``, below 0.5 (so no value is on both).
+
+    Returns
+    -------
+    ndarray of int8, shape (..., p)
+    """
+    th = np.asarray(theta, dtype=float)
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    slack = tolerance * (hi - lo)
+    sides = np.zeros(th.shape, dtype=np.int8)
+    sides[th <= lo + slack] = -1
+    sides[th >= hi - slack] = 1
+    return sides
 
 
 def _checked_bounds(given: dict[str, Any]) -> dict[str, tuple[float, float]]:

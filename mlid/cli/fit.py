@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from identification.atomic import atomic_write_text
 from identification.jsonio import dumps
 from mlid.cli.common import CliError, in_path, out_path
+
+if TYPE_CHECKING:
+    from identification.fit_results import PilotModelFit
 
 __all__ = ["add_fit_arguments", "run_fit"]
 
@@ -38,12 +42,23 @@ def _plot_path(plot: str | bool | None, out: Path) -> Path | None:
     return out_path(plot, (".png",), "--plot")
 
 
+def _bounds_note(fit: PilotModelFit) -> str:
+    """``"; on bounds (not estimates): tau_vl=20 (upper)"``, or ``""`` when none is."""
+    at = fit.at_bounds
+    if not at:
+        return ""
+    listed = ", ".join(f"{n}={getattr(fit.parameters, n):.4g} ({side})" for n, side in at.items())
+    return f"; on bounds (not estimates): {listed}"
+
+
 def run_fit(args: argparse.Namespace) -> int:
     """``mlid fit RESULT.json --out FIT.json``: fit the pilot model (Fig. 5); returns 0.
 
-    Writes the fitted parameters with their CRLB (Eq. (A4)) and the crossover frequency
-    [rad/s] and phase margin [deg] of ``Hpe Hc`` and ``Hpx Hc`` of the fitted model and of
-    the estimate, as strict JSON (``null`` where there is no crossover).
+    Writes the fitted parameters with their CRLB (Eq. (A4)), which of them ended on a bound
+    of the fit (``on_bound``, ``any_on_bound``, ``at_bounds``; said in the printed line too),
+    and the crossover frequency [rad/s] and phase margin [deg] of ``Hpe Hc`` and ``Hpx Hc``
+    of the fitted model and of the estimate, as strict JSON (``null`` where there is no
+    crossover).
 
     Parameters
     ----------
@@ -95,7 +110,11 @@ def run_fit(args: argparse.Namespace) -> int:
         fitted = FrequencyResponseEstimate(omega=wd, Hpe=p.Hpe(wd), Hpx=p.Hpx(wd), method="fit")
         bode_plot([est, fitted], labels=[est.method.upper(), "fitted model"], path=plot_path)
     if not args.quiet:
-        print("mlid fit: " + ", ".join(f"{k}={v:.4g}" for k, v in d["parameters"].items()))
+        print(
+            "mlid fit: "
+            + ", ".join(f"{k}={v:.4g}" for k, v in d["parameters"].items())
+            + _bounds_note(fit)
+        )
         print(
             f"  Hpe Hc crossover {model['Hpe'].omega_c:.4g} rad/s, "
             f"phase margin {model['Hpe'].phase_margin_deg:.4g} deg"

@@ -23,6 +23,7 @@ from identification.fit import (
     pilot_model_frf,
     pilot_model_jacobian,
 )
+from identification.fit_settings import bound_sides
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters, hc_frf
 
@@ -365,6 +366,86 @@ def test_fitted_crossovers(true_params, omega24):
     assert_allclose(cb["Hpe"].phase_margin_deg, [co["Hpe"].phase_margin_deg], atol=1e-3)
 
 
+# ------------------------------------------------------------------------ on a bound
+#: Bounds that exclude Table 1's tau_vl (2.93 s) from above and Km (1.59) from below: the
+#: data are the model's own, so the unbounded minimum (the truth) lies outside the box and
+#: the bounded fit must end on those two bounds, on no other.
+TIGHT = FitSettings(bounds={"tau_vl": (0.0, 2.0), "Km": (1.8, 100.0)})
+
+
+def test_bound_sides_by_hand():
+    lower, upper = np.array([0.0, 1.0]), np.array([10.0, 2.0])
+    theta = np.array(
+        [
+            [0.0, 2.0],  # on the lower, on the upper bound
+            [0.5e-5, 2.0 - 0.5e-6],  # half of 1e-6 of each range (10 and 1) inside
+            [2e-5, 2.0 - 2e-6],  # twice 1e-6 of each range inside: on neither
+            [np.nan, 1.5],  # NaN (a failed fit) is on no bound
+        ]
+    )
+    sides = bound_sides(theta, lower, upper, 1e-6)
+    np.testing.assert_array_equal(sides, [[-1, 1], [-1, 1], [0, 0], [0, 0]])
+    assert sides.dtype == np.int8
+
+
+@pytest.mark.parametrize("solver", ["scipy", "batched"])
+def test_parameters_held_by_a_bound_are_flagged(true_params, omega24, solver):
+    hpe, hpx = true_params.Hpe(omega24), true_params.Hpx(omega24)
+    if solver == "scipy":
+        fit = fit_pilot_model(omega24, hpe, hpx, settings=TIGHT)
+    else:
+        batch = fit_pilot_model_batch(omega24, hpe[None], hpx[None], settings=TIGHT)
+        np.testing.assert_array_equal(batch.any_on_bound, [True])
+        fit = batch.run(0)
+    assert fit.parameters.tau_vl == pytest.approx(2.0, abs=1e-9)  # on the bound, to rounding
+    assert fit.parameters.Km == pytest.approx(1.8, abs=1e-9)
+    assert fit.on_bound == {n: n in ("tau_vl", "Km") for n in FIT_PARAMETER_NAMES}
+    assert fit.any_on_bound and fit.at_bounds == {"tau_vl": "upper", "Km": "lower"}
+    # The same data within the default bounds: the fit is the truth, on no bound.
+    free = fit_pilot_model(omega24, hpe, hpx)
+    assert not free.any_on_bound and free.at_bounds == {}
+
+
+def test_bound_flags_in_json_and_from_older_files(true_params, omega24):
+    hpe, hpx = true_params.Hpe(omega24), true_params.Hpx(omega24)
+    fit = fit_pilot_model(omega24, hpe, hpx, settings=TIGHT)
+    d = _strict_loads(json.dumps(fit.to_json_dict(), allow_nan=False))
+    assert d["on_bound"]["tau_vl"] is True and d["on_bound"]["Kv"] is False
+    assert d["any_on_bound"] is True and d["at_bounds"] == {"tau_vl": "upper", "Km": "lower"}
+    assert PilotModelFit.from_json_dict(d).on_bound == fit.on_bound
+    # A file of an older version has no flags: they follow from its parameters and bounds.
+    older = {k: v for k, v in d.items() if k not in ("on_bound", "any_on_bound", "at_bounds")}
+    assert PilotModelFit.from_json_dict(older).on_bound == fit.on_bound
+    batch = fit_pilot_model_batch(omega24, np.stack([hpe, hpe]), np.stack([hpx, hpx]))
+    tight = fit_pilot_model_batch(omega24, hpe[None], hpx[None], settings=TIGHT)
+    for b in (batch, tight):
+        back = PilotModelFitBatch.from_json_dict(json.loads(json.dumps(b.to_json_dict())))
+        np.testing.assert_array_equal(back.on_bound, b.on_bound)
+    np.testing.assert_array_equal(batch.any_on_bound, [False, False])
+
+
+def test_mean_absolute_error_off_bounds(true_params):
+    truth = true_params.fit_vector()
+    theta = np.stack([truth * 1.1, truth * 0.7, truth])
+    theta[2, 1] = 20.0  # the third run's tau_vl on its default upper bound
+    batch = PilotModelFitBatch(
+        theta=theta,
+        crlb=np.ones((3, 7)),
+        cost=np.zeros(3),
+        vaf_Hpe=np.full(3, 100.0),
+        vaf_Hpx=np.full(3, 100.0),
+        converged=np.ones(3, bool),
+        n_iterations=np.ones(3, np.int64),
+    )
+    # flags found from theta and the default bounds: only run 2's tau_vl
+    np.testing.assert_array_equal(batch.any_on_bound, [False, False, True])
+    # the first two runs: +10 % and -30 % average to 20 % of each true value (hand computed)
+    off = batch.mean_absolute_error(true_params, off_bounds=True)
+    assert_allclose(list(off.values()), 0.2 * truth, rtol=1e-12)
+    every = batch.mean_absolute_error(true_params)
+    assert every["tau_vl"] == pytest.approx((0.4 * truth[1] + 20.0 - truth[1]) / 3, rel=1e-12)
+
+
 # --------------------------------------------------------------------------- bad input
 def test_bad_input_is_rejected(true_params, omega24, off_start):
     """User errors are MlidError (and ValueError), with a message naming the argument."""
@@ -401,6 +482,8 @@ def test_bad_input_is_rejected(true_params, omega24, off_start):
         FitSettings(bounds={"tau_m": (-0.1, 1.0)})
     with pytest.raises(ValueError, match="crlb_normalisation"):
         FitSettings(crlb_normalisation="half")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"bound_tolerance must lie in \[0, 0\.5\)"):
+        FitSettings(bound_tolerance=0.5)
     with pytest.raises(TypeError, match="FrequencyResponseEstimate"):
         fit_frequency_response({"omega": omega24})  # type: ignore[arg-type]
 

@@ -1,0 +1,55 @@
+"""``mlid fit`` on a fit that ends on a bound: FIT.json flags it, and the printed line says so."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from identification.fit import DEFAULT_BOUNDS
+from identification.frf import FrequencyResponseEstimate
+from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
+from mlid.cli import main
+from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
+
+OMEGA = np.sort(np.r_[PAPER_DISTURBANCE.omega, PAPER_TARGET.omega])
+
+#: A pilot whose lead (40 s) lies beyond the fit's 20 s bound on tau_vl, with Kv scaled so
+#: that the lead's gain Kv tau_vl (and so the responses in the input band, and the crossover)
+#: stay Table 1's: fitted to its own noise-free responses, the bounded fit must end on that
+#: bound (its minimum, the truth, lies outside the box), and only there.
+_TABLE1 = PilotModelParameters()
+_LEAD = 2 * DEFAULT_BOUNDS["tau_vl"][1]
+LEAD_BEYOND = PilotModelParameters(Kv=_TABLE1.Kv * _TABLE1.tau_vl / _LEAD, tau_vl=_LEAD)
+
+
+def _fit(tmp_path: Path, capsys, pilot: PilotModelParameters) -> tuple[dict, str]:
+    result = tmp_path / "result.json"
+    FrequencyResponseEstimate(
+        omega=OMEGA, Hpe=pilot.Hpe(OMEGA), Hpx=pilot.Hpx(OMEGA), method="fc"
+    ).save_json(result)
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(result), "--out", str(out)]) == 0
+    text = out.read_text()
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}")), (
+        capsys.readouterr().out.splitlines()[0]
+    )
+
+
+def test_fit_on_a_bound_is_flagged_and_said(tmp_path: Path, capsys) -> None:
+    fit, line = _fit(tmp_path, capsys, LEAD_BEYOND)
+    high = DEFAULT_BOUNDS["tau_vl"][1]
+    assert fit["parameters"]["tau_vl"] == pytest.approx(high, abs=1e-9)
+    assert fit["on_bound"] == {n: n == "tau_vl" for n in FIT_PARAMETER_NAMES}
+    assert fit["any_on_bound"] is True and fit["at_bounds"] == {"tau_vl": "upper"}
+    assert line.startswith("mlid fit: Kv=")
+    assert line.endswith(f"; on bounds (not estimates): tau_vl={high:.4g} (upper)")
+
+
+def test_fit_inside_the_bounds_says_nothing_of_bounds(tmp_path: Path, capsys) -> None:
+    fit, line = _fit(tmp_path, capsys, PilotModelParameters())
+    assert fit["any_on_bound"] is False and fit["at_bounds"] == {}
+    assert not any(fit["on_bound"].values())
+    assert "bound" not in line
