@@ -318,7 +318,19 @@ class PolynomialModel:
         """Whether all roots of ``A F`` lie inside the unit circle (per run for a batch)."""
         den = _polymul_batch(self.A, self.F)
         flat = den.reshape(-1, den.shape[-1])
-        ok = np.array([np.all(np.abs(np.roots(d)) < 1) if d.size > 1 else True for d in flat])
+        n = flat.shape[-1] - 1
+        if n == 0:
+            ok = np.ones(flat.shape[0], dtype=bool)
+        else:
+            # The roots are the eigenvalues of the companion matrices, all runs in one batched
+            # call (np.roots does the same per polynomial, one at a time); A F is monic.
+            comp = np.zeros((flat.shape[0], n, n))
+            comp[:, 0, :] = -flat[:, 1:] / flat[:, :1]
+            comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+            with np.errstate(all="ignore"):
+                finite = np.all(np.isfinite(comp), axis=(1, 2))
+                comp[~finite] = 0.0
+                ok = np.all(np.abs(np.linalg.eigvals(comp)) < 1, axis=-1) & finite
         return bool(ok[0]) if den.ndim == 1 else ok.reshape(den.shape[:-1])
 
     def to_frequency_response(

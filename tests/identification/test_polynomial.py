@@ -105,3 +105,24 @@ def test_stability_is_that_of_the_poles(arx_process) -> None:
     unstable = arx_process.theta.copy()
     unstable[:3] = np.poly([1.1, 0.5, 0.2])[1:]  # a pole at 1.1, outside the unit circle
     assert _true_model(arx_process, unstable).is_stable() is False
+
+
+def test_is_stable_batched_equals_np_roots() -> None:
+    """The batched companion-matrix test equals ``np.roots`` run by run (known answer: runs
+    drawn from AR(1) processes with poles 0.5 and 1.02, so about half the fits are unstable)."""
+    from identification.arx import arx_fit
+    from identification.polynomial import _polymul_batch
+
+    rng = np.random.default_rng(3)
+    runs, n = 40, 400
+    pole = np.where(np.arange(runs) % 2 == 0, 0.5, 1.02)
+    w = rng.standard_normal((runs, n))
+    u = np.zeros((runs, n))
+    for t in range(1, n):
+        u[:, t] = pole * u[:, t - 1] + w[:, t]
+    e, x = rng.standard_normal((2, runs, n))
+    model = arx_fit(u, e, x, 0.1, (3, 2, 2, 1, 1))
+    den = _polymul_batch(model.A, model.F)
+    expected = np.array([np.all(np.abs(np.roots(d)) < 1) for d in den])
+    assert 5 < expected.sum() < 35  # both kinds present
+    assert np.array_equal(model.is_stable(), expected)
