@@ -18,6 +18,7 @@ __all__ = [
     "Sweep",
     "at_bound_fraction",
     "bias_and_interval",
+    "failed_runs",
     "interval_95",
     "median_fit_frf",
     "no_crossover_runs",
@@ -70,8 +71,9 @@ def std_over_runs(
         Per input frequency [control unit / rad].
     """
     m = runs.methods[method]
-    sample = np.std(np.abs(m.frf(resp)), axis=0, ddof=1)
-    analytic = np.mean(m.std_mag(resp), axis=0)
+    ok = ~runs.failed  # a failed run is a NaN row
+    sample = np.std(np.abs(m.frf(resp)[ok]), axis=0, ddof=1)
+    analytic = np.mean(m.std_mag(resp)[ok], axis=0)
     return analytic, sample
 
 
@@ -81,7 +83,7 @@ def std_agreement(runs: StudyRuns) -> dict[str, dict[str, Any]]:
     Parameters
     ----------
     runs : StudyRuns
-        At least two runs (for a sample std).
+        At least two runs that did not fail (for a sample std).
     """
     out = {}
     for m in runs.methods:
@@ -105,7 +107,8 @@ def bias_and_interval(
     Parameters
     ----------
     runs : StudyRuns
-        The study's runs (the bias is against the simulated pilot, Table 1).
+        The study's runs (the bias is against the simulated pilot, Table 1; failed runs
+        left out).
     method, resp : str
         The method (a key of ``runs.methods``) and the response function.
 
@@ -114,7 +117,7 @@ def bias_and_interval(
     bias, half_width : ndarray, shape (m,)
         ``mean |H| - |H_true|`` and ``Z99`` sample standard deviations [control unit / rad].
     """
-    mag = np.abs(runs.methods[method].frf(resp))
+    mag = np.abs(runs.methods[method].frf(resp)[~runs.failed])
     bias = np.mean(mag, axis=0) - np.abs(true_frf(runs.omega)[resp])
     return bias, Z99 * np.std(mag, axis=0, ddof=1)
 
@@ -165,26 +168,62 @@ def on_upper_bound(runs: StudyRuns, method: str, name: str) -> NDArray[np.bool_]
         The study's runs with their fitted parameters.
     method, name : str
         Whose fits; a parameter of ``FIT_PARAMETER_NAMES``, whose bound is
-        ``identification.fit``'s ``DEFAULT_BOUNDS`` (the study fits with the defaults).
+        ``identification.fit``'s ``DEFAULT_BOUNDS`` (the study fits with the defaults),
+        within ``FitSettings.bound_tolerance`` of the range.
     """
-    from identification.fit import DEFAULT_BOUNDS
+    from identification.fit import FitSettings
     from identification.pilot_model import FIT_PARAMETER_NAMES
 
-    high = DEFAULT_BOUNDS[name][1]
-    theta = runs.methods[method].theta[:, FIT_PARAMETER_NAMES.index(name)]
-    # "On the bound" within 1e-6 relative: the bounded solver stops there up to rounding.
-    return theta >= high * (1 - 1e-6)
+    sides = FitSettings().bound_sides(runs.methods[method].theta)
+    return sides[:, FIT_PARAMETER_NAMES.index(name)] == 1
 
 
 def at_bound_fraction(runs: StudyRuns, method: str, name: str) -> float:
-    """Fraction of the runs whose fitted ``name`` ends on its upper fit bound.
+    """Share of the fits (failed runs left out) whose ``name`` ends on a bound of the fit.
+
+    Either bound, as ``MethodRuns.on_bound`` flags it (``FitSettings.bound_tolerance``).
 
     Parameters
     ----------
-    runs, method, name
-        As :func:`on_upper_bound`.
+    runs : StudyRuns
+        The study's runs with their fitted parameters.
+    method, name : str
+        Whose fits; a parameter of ``FIT_PARAMETER_NAMES``.
     """
-    return float(np.mean(on_upper_bound(runs, method, name)))
+    from identification.pilot_model import FIT_PARAMETER_NAMES
+
+    ok = ~runs.failed
+    if not np.any(ok):
+        return float("nan")
+    flags = runs.methods[method].on_bound[ok, FIT_PARAMETER_NAMES.index(name)]
+    return float(np.mean(flags))
+
+
+def failed_runs(runs: StudyRuns) -> dict[str, Any]:
+    """Runs that failed (NaN rows): ``{"total": n, "by_reason": {reason: n}, "runs": [...]}``.
+
+    ``runs`` lists the first 20 failed runs' indices in the study with reason and message.
+
+    Parameters
+    ----------
+    runs : StudyRuns
+        The study's runs with their status (:data:`mlid.study.results.RUN_STATUS`).
+    """
+    from mlid.study.results import RUN_STATUS
+
+    rows = np.flatnonzero(runs.failed)
+    return {
+        "total": int(rows.size),
+        "by_reason": runs.failed_by_reason(),
+        "runs": [
+            {
+                "run": int(i),
+                "reason": RUN_STATUS[int(runs.status[i])],
+                "message": str(runs.failure[i]),
+            }
+            for i in rows[:20]
+        ],
+    }
 
 
 def no_crossover_runs(runs: StudyRuns) -> list[tuple[str, str, str, int]]:
@@ -198,12 +237,13 @@ def no_crossover_runs(runs: StudyRuns) -> list[tuple[str, str, str, int]]:
     Returns
     -------
     list of (method, stage, response, count)
-        ``stage`` is ``"identified"`` or ``"fitted"``.
+        ``stage`` is ``"identified"`` or ``"fitted"``; failed runs (NaN rows) not counted.
     """
     out = []
+    ok = ~runs.failed
     for m, mr in runs.methods.items():
         for stage in ("identified", "fitted"):
             for r in RESPONSES:
-                k = int(np.sum(~np.isfinite(getattr(mr, stage)[r].omega_c)))
+                k = int(np.sum(~np.isfinite(getattr(mr, stage)[r].omega_c[ok])))
                 out.append((m, stage, r, k))
     return out

@@ -14,22 +14,32 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.fit import FitSettings
-from identification.paper import PAPER_TABLE3
 from identification.pilot_model import FIT_PARAMETER_NAMES
 from mlid.report.measures import (
     SWEEP_STATISTICS,
     Sweep,
-    at_bound_fraction,
     bias_and_interval,
     interval_95,
     median_fit_frf,
     no_crossover_runs,
-    on_upper_bound,
     std_over_runs,
     true_frf,
 )
-from mlid.report.tables import COMPARED, PAPER_FACTOR, paper_ratio_notes, true_loop_properties
-from mlid.study.results import METHOD_LABELS, RESPONSES, STATISTICS, StudyResult, StudyRuns
+from mlid.report.tables import (
+    COMPARED,
+    PAPER_FACTOR,
+    fits_off_bounds,
+    paper_ratio_notes,
+    true_loop_properties,
+)
+from mlid.study.results import (
+    METHOD_LABELS,
+    RESPONSES,
+    RUN_STATUS,
+    STATISTICS,
+    StudyResult,
+    StudyRuns,
+)
 from mlid.study.settings import DENSE_OMEGA, TRUE_THETA
 
 __all__ = [
@@ -95,21 +105,56 @@ def _band_text(runs: StudyRuns) -> str:
 
 
 # ---------------------------------------------------------------------------- Table 3
-def table3_reading(rows: Sequence[dict[str, Any]]) -> str:
-    """How many parameters the second method of :data:`COMPARED` fits with the lower MAE.
+def table3_reading(rows: Sequence[dict[str, Any]], runs: StudyRuns | None = None) -> str:
+    """Table 3 read: where the second method of :data:`COMPARED` has the lower MAE, which
+    fits end on bounds, and (given the runs) how many fits the MAE counts.
 
     Parameters
     ----------
     rows : sequence of dict
         :func:`mlid.report.tables.parameter_table`.
+    runs : StudyRuns, optional
+        The study's runs: adds the number of fits off bounds and of failed runs.
     """
     a, b = COMPARED
     not_lower = [r["parameter"] for r in rows if not r[f"{b}_mae"] < r[f"{a}_mae"]]
     text = (
-        f"{_label(b)}'s mean absolute error is below {_label(a)}'s for "
-        f"{_of(len(rows) - len(not_lower), len(rows))} parameters"
+        f"{_label(b)}'s mean absolute error (fits with no parameter on a bound) is below "
+        f"{_label(a)}'s for {_of(len(rows) - len(not_lower), len(rows))} parameters"
     )
-    return text + (f" (not for {', '.join(not_lower)})." if not_lower else ".")
+    text += f" (not for {', '.join(not_lower)})." if not_lower else "."
+    all_lower = sum(r[f"{b}_mae_all_fits"] < r[f"{a}_mae_all_fits"] for r in rows)
+    text += f" Over all fits, bounds included: {_of(all_lower, len(rows))}."
+    shares = [
+        f"{_label(m)} {r['parameter']} {r[f'{m}_on_bound']:.1%}"
+        for m in COMPARED
+        for r in rows
+        if r[f"{m}_on_bound"] > 0
+    ]
+    text += (
+        f" Fits with a parameter on a bound of the fit: {', '.join(shares)}."
+        if shares
+        else " No fitted parameter ends on a bound of the fit."
+    )
+    if runs is not None:
+        text += " " + _counted_text(runs)
+    return text
+
+
+def _counted_text(runs: StudyRuns) -> str:
+    """How many fits the MAE counts per method, and the failed runs by reason."""
+    counted = ", ".join(
+        f"{_label(m)} {_of(fits_off_bounds(runs, m), runs.n_runs)}" for m in COMPARED
+    )
+    text = f"The MAE counts the fits with no parameter on a bound: {counted} runs."
+    failed = runs.failed_by_reason()
+    if failed:
+        reasons = ", ".join(f"{reason} {n}" for reason, n in failed.items())
+        text += (
+            f" {_of(int(runs.failed.sum()), runs.n_runs)} runs failed and are left out of "
+            f"every figure ({reasons}; see summary.json)."
+        )
+    return text
 
 
 def paper_differences(result: StudyResult, rows: Sequence[dict[str, Any]]) -> list[str]:
@@ -153,27 +198,28 @@ def paper_differences(result: StudyResult, rows: Sequence[dict[str, Any]]) -> li
             out.append(
                 f"More than {PAPER_FACTOR:g}x {words} than the paper's: {', '.join(entries)}."
             )
-    out += _bound_sentences(result.runs, "tau_vl") + _low_snr_sentences(result.runs)
+    out += _bound_sentences(result.runs, rows) + _low_snr_sentences(result.runs)
     return out
 
 
-def _bound_sentences(runs: StudyRuns, name: str) -> list[str]:
-    """How many fits end on the upper bound of ``name``, and the MAE without them."""
-    from identification.fit import DEFAULT_BOUNDS
-
-    frac = {m: at_bound_fraction(runs, m, name) for m in COMPARED}
-    if not any(frac.values()):
+def _bound_sentences(runs: StudyRuns, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The share of fits with a parameter on a bound, and the MAE with them counted."""
+    ok = ~runs.failed
+    share = {m: float(np.mean(runs.methods[m].any_on_bound[ok])) for m in COMPARED}
+    if not any(share.values()):
         return []
-    a, b = COMPARED
-    j = FIT_PARAMETER_NAMES.index(name)
-    high = DEFAULT_BOUNDS[name][1]
-    inside = runs.methods[a].theta[~on_upper_bound(runs, a, name), j]
-    mae = float(np.nanmean(np.abs(inside - TRUE_THETA[j]))) if inside.size else float("nan")
-    paper = dict(zip(COMPARED, PAPER_TABLE3[name], strict=True))
+    counted = [
+        f"{_label(m)} {r['parameter']} {r[f'{m}_mae_all_fits']:.3g} "
+        f"({r[f'{m}_mae_all_fits'] / r[f'paper_{m}_mae']:.2f}x the paper's)"
+        for m in COMPARED
+        for r in rows
+        if r[f"{m}_on_bound"] > 0
+    ]
+    shares = ", ".join(f"{_label(m)} {v:.1%}" for m, v in share.items())
     return [
-        f"{frac[a]:.0%} of the {_label(a)} fits ({_label(b)}: {frac[b]:.0%}) end on the "
-        f"{name} bound of {high:g} s; without them {_label(a)}'s {name} MAE is {mae:.3g} "
-        f"(the paper's: {paper[a]:.3g})."
+        f"Table 3 leaves out every fit with a parameter on a bound of the fit ({shares} of the "
+        "fits; the paper does not say whether its MAE does). Counting every fit, the MAE of "
+        f"the parameters that end on a bound is {', '.join(counted)}."
     ]
 
 
@@ -183,7 +229,7 @@ def _low_snr_sentences(runs: StudyRuns) -> list[str]:
     for m in COMPARED:
         for resp in RESPONSES:
             analytic, _ = std_over_runs(runs, m, resp)
-            mag = np.mean(np.abs(runs.methods[m].frf(resp)), axis=0)
+            mag = np.mean(np.abs(runs.methods[m].frf(resp)[~runs.failed]), axis=0)
             low = runs.omega[mag < analytic]
             if low.size:
                 out.append(
@@ -203,6 +249,11 @@ def fig8_reading(runs: StudyRuns) -> str:
     runs : StudyRuns
         The study's runs (``first_run_arx`` set).
     """
+    if runs.failed[0]:
+        return (
+            f"The first run failed ({RUN_STATUS[int(runs.status[0])]}: {runs.failure[0]}): "
+            "Fig. 8 has no estimate of it to show."
+        )
     a, b = COMPARED
     first = {m: runs.methods[m].estimate.run(0) for m in COMPARED}
     true = true_frf(runs.omega)

@@ -1,4 +1,16 @@
-"""Table 3 (mean absolute error of the fitted parameters) and the ANOVA of Sec. V.B.5."""
+"""Table 3 (mean absolute error of the fitted parameters) and the ANOVA of Sec. V.B.5.
+
+Fits on a bound
+---------------
+A fit with a parameter on a bound of the fit (``MethodRuns.on_bound``) stopped where the
+bound held it: that value is the bound's, and the others compensate for it (a ``tau_vl``
+held at 20 s leaves ``Kv`` to carry the lead's gain), so none of its parameters is an
+estimate of an interior least-squares minimum. Table 3's ``<method>_mae`` is therefore the
+mean absolute error over the fits with **no** parameter on a bound (and no failed run);
+``<method>_on_bound`` is the share of the method's fits whose parameter ends on a bound,
+and ``<method>_mae_all_fits`` the mean over every fit, on a bound or not (the statistic of
+earlier versions). The ANOVA of the parameters compares the same fits as the table.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +31,7 @@ __all__ = [
     "PAPER_COLUMNS",
     "PAPER_FACTOR",
     "csv_text",
+    "fits_off_bounds",
     "paper_ratio_notes",
     "parameter_errors",
     "parameter_table",
@@ -41,8 +54,10 @@ PAPER_COLUMNS: tuple[str, ...] = ("fc", "arx")
 PAPER_FACTOR = 2.0
 
 
-def parameter_errors(runs: StudyRuns, method: str) -> NDArray[np.float64]:
-    """Absolute error of every run's fitted parameters, shape (runs, 7).
+def parameter_errors(
+    runs: StudyRuns, method: str, *, off_bounds: bool = False
+) -> NDArray[np.float64]:
+    """Absolute error of every run's fitted parameters, shape (runs, 7); NaN for failed runs.
 
     Parameters
     ----------
@@ -50,12 +65,37 @@ def parameter_errors(runs: StudyRuns, method: str) -> NDArray[np.float64]:
         The study's runs with their fitted parameters.
     method : str
         Whose fits: a key of ``runs.methods``.
+    off_bounds : bool
+        NaN also for the runs whose fit has a parameter on a bound (module notes).
     """
-    return np.abs(runs.methods[method].theta - TRUE_THETA)
+    mr = runs.methods[method]
+    err = np.abs(mr.theta - TRUE_THETA)
+    if off_bounds:
+        err = np.where(mr.any_on_bound[:, None], np.nan, err)
+    return err
+
+
+def _nanmean(values: NDArray[np.float64]) -> float:
+    """Mean of the finite values; NaN (no warning) when there is none."""
+    finite = values[np.isfinite(values)]
+    return float(np.mean(finite)) if finite.size else float("nan")
+
+
+def fits_off_bounds(runs: StudyRuns, method: str) -> int:
+    """Number of ``method``'s fits with no parameter on a bound (failed runs not counted).
+
+    Parameters
+    ----------
+    runs : StudyRuns
+        The study's runs.
+    method : str
+        A key of ``runs.methods``.
+    """
+    return int(np.sum(~runs.failed & ~runs.methods[method].any_on_bound))
 
 
 def parameter_table(runs: StudyRuns) -> list[dict[str, Any]]:
-    """Table 3: per parameter the true value and each method's mean absolute error.
+    """Table 3: per parameter the true value, each method's MAE and share on bounds.
 
     Parameters
     ----------
@@ -65,15 +105,23 @@ def parameter_table(runs: StudyRuns) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        ``parameter``, ``true``, ``<method>_mae`` per method, ``paper_<method>_mae`` per
-        column of the paper's Table 3.
+        ``parameter``, ``true``; per method ``<method>_mae`` (the fits with no parameter
+        on a bound), ``<method>_on_bound`` (share of its fits with this parameter on a
+        bound, failed runs not counted) and ``<method>_mae_all_fits`` (every fit); then
+        ``paper_<method>_mae`` per column of the paper's Table 3.
     """
-    errors = {m: parameter_errors(runs, m) for m in runs.methods}
+    ok = ~runs.failed
+    errors = {m: parameter_errors(runs, m, off_bounds=True) for m in runs.methods}
+    every = {m: parameter_errors(runs, m) for m in runs.methods}
     rows = []
     for j, name in enumerate(FIT_PARAMETER_NAMES):
         row: dict[str, Any] = {"parameter": name, "true": float(TRUE_THETA[j])}
-        for m, err in errors.items():
-            row[f"{m}_mae"] = float(np.nanmean(err[:, j]))
+        for m in runs.methods:
+            row[f"{m}_mae"] = _nanmean(errors[m][:, j])
+        for m, mr in runs.methods.items():
+            row[f"{m}_on_bound"] = float(np.mean(mr.on_bound[ok, j])) if ok.any() else np.nan
+        for m in runs.methods:
+            row[f"{m}_mae_all_fits"] = _nanmean(every[m][:, j])
         for m, value in zip(PAPER_COLUMNS, PAPER_TABLE3[name], strict=True):
             row[f"paper_{m}_mae"] = value
         rows.append(row)
@@ -99,13 +147,16 @@ def table3_markdown(rows: Sequence[dict[str, Any]]) -> list[str]:
     a, b = COMPARED
     la, lb = METHOD_LABELS[a], METHOD_LABELS[b]
     md = [
-        f"| parameter | true | {la} MAE | {lb} MAE | paper {la} | paper {lb} | {lb} < {la} "
+        f"| parameter | true | {la} MAE | {lb} MAE | {la} on bound | {lb} on bound "
+        f"| {la} MAE, all fits | {lb} MAE, all fits | paper {la} | paper {lb} | {lb} < {la} "
         f"| within {PAPER_FACTOR:g}x of paper |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         md.append(
             f"| {r['parameter']} | {r['true']:.3g} | {r[f'{a}_mae']:.3g} | {r[f'{b}_mae']:.3g} | "
+            f"{r[f'{a}_on_bound']:.1%} | {r[f'{b}_on_bound']:.1%} | "
+            f"{r[f'{a}_mae_all_fits']:.3g} | {r[f'{b}_mae_all_fits']:.3g} | "
             f"{r[f'paper_{a}_mae']:.3g} | {r[f'paper_{b}_mae']:.3g} | "
             f"{'yes' if r[f'{b}_mae'] < r[f'{a}_mae'] else 'NO'} | "
             f"{'yes' if _within_paper(r) else 'NO'} |"
@@ -166,12 +217,14 @@ def _anova(label: str, a: NDArray, b: NDArray) -> dict[str, Any]:
 def parameter_tests(runs: StudyRuns) -> list[dict[str, Any]]:
     """ANOVA of the absolute error of each run's fitted parameters, FC vs ARX (Sec. V.B.5).
 
+    Over the fits of Table 3: those with no parameter on a bound (module notes).
+
     Parameters
     ----------
     runs : StudyRuns
         The study's runs.
     """
-    a, b = (parameter_errors(runs, m) for m in COMPARED)
+    a, b = (parameter_errors(runs, m, off_bounds=True) for m in COMPARED)
     return [
         _anova(f"|error| {name}", a[:, j], b[:, j]) for j, name in enumerate(FIT_PARAMETER_NAMES)
     ]

@@ -21,7 +21,13 @@ from identification.jsonio import dumps
 from mlid.report import readings
 from mlid.report.figures import study_figures, sweep_figures
 from mlid.report.folder import MANIFEST, file_digests, staged_report
-from mlid.report.measures import Sweep, at_bound_fraction, no_crossover_runs, std_agreement
+from mlid.report.measures import (
+    Sweep,
+    at_bound_fraction,
+    failed_runs,
+    no_crossover_runs,
+    std_agreement,
+)
 from mlid.report.tables import (
     COMPARED,
     PAPER_FACTOR,
@@ -142,7 +148,7 @@ def _report_text(
         "",
         *table3_markdown(rows),
         "",
-        readings.table3_reading(rows) + " " + readings.PAPER_READINGS["table3"],
+        readings.table3_reading(rows, result.runs) + " " + readings.PAPER_READINGS["table3"],
     ]
     if beyond:
         lines += ["", f"Beyond a factor {PAPER_FACTOR:g} of the paper: " + "; ".join(beyond) + "."]
@@ -218,6 +224,7 @@ def _summary(
         "table3_direction_holds": all(r[f"{b}_mae"] < r[f"{a}_mae"] for r in rows),
         "table3_notes": notes,
         "fc_tau_vl_at_bound_fraction": at_bound_fraction(runs, "fc", "tau_vl"),
+        "runs_failed": failed_runs(runs),
         "std_agreement": agreement,
         "coherence_mean": {k: float(np.mean(coh[k][on[k]])) for k in ("fd", "ft")},
         "no_crossover_runs": {

@@ -1,7 +1,9 @@
 """A chunk file: one chunk's runs, with what proves they are this study's, complete and intact.
 
 ``DIR/chunks/chunk_NNNNN.npz`` holds :meth:`~mlid.study.results.StudyRuns.to_arrays` of the
-chunk (tagged with :data:`~mlid.study.results.CHUNK_FORMAT`), the CPU seconds of its stages
+chunk (tagged with :data:`~mlid.study.results.CHUNK_FORMAT`: per run, each method's
+estimates, fitted parameters, their ``on_bound`` flags and statistics, and the run's status
+``runs/status`` with the failure's message ``runs/failure``), the CPU seconds of its stages
 (``seconds/<stage>``), and
 
 * ``study/key`` -- the study's settings key (:meth:`StudySettings.key`: a hash of the
@@ -150,7 +152,17 @@ def read_chunk(
             f"it holds {found}; this version writes chunks in format {CHUNK_FORMAT!r}",
             f"Delete {path.parent} to recompute its chunks, or use another --out directory",
         )
-    required = (_KEY, _SETTINGS, _INDEX, _ROWS, _SHA256, "methods", "spectra/n_runs")
+    required = (
+        _KEY,
+        _SETTINGS,
+        _INDEX,
+        _ROWS,
+        _SHA256,
+        "methods",
+        "spectra/n_runs",
+        "runs/status",
+        "runs/failure",
+    )
     missing = [k for k in required if k not in arrays]
     if missing:
         raise _refuse(path, f"it lacks the entries {missing}", _DELETE)

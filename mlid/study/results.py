@@ -14,7 +14,10 @@ What a run keeps is defined here, once:
   CRLB, and the statistics of the estimate and of the fitted model. A new method is one more
   entry of :data:`METHOD_LABELS` (and its computation in the chunk).
 * :class:`ForcingSpectra` -- spectra summed over runs for the coherence of Eq. (A2).
-* :class:`StudyRuns` -- all of it, plus the first run's continuous ARX estimate (Fig. 8);
+* :class:`StudyRuns` -- all of it, plus the first run's continuous ARX estimate (Fig. 8) and
+  every run's status (:data:`RUN_STATUS`): a run whose identification or fit the toolkit
+  refused (a singular FC run, a zero standard deviation, a diverged estimate) is a NaN row in
+  every per-run figure of every method, with its reason code and the error's message;
 * :class:`StudyResult` -- a study's runs with its settings, ARX orders and times.
 
 :meth:`StudyRuns.to_arrays` and :meth:`StudyRuns.from_arrays` give the flat name -> array
@@ -40,6 +43,7 @@ __all__ = [
     "CHUNK_FORMAT",
     "METHOD_LABELS",
     "RESPONSES",
+    "RUN_STATUS",
     "STATISTICS",
     "ForcingSpectra",
     "MethodRuns",
@@ -59,8 +63,20 @@ METHOD_LABELS: dict[str, str] = {"fc": "FC", "arx": "ARX"}
 
 #: Written into every chunk file; a chunk without it (or with another) is refused on resume.
 #: Format 3 added the study's settings key, the chunk's index and row count and a sha256 of
-#: its arrays (:mod:`mlid.study.chunk_file`).
-CHUNK_FORMAT = "mlid-study-chunk-3"
+#: its arrays (:mod:`mlid.study.chunk_file`); format 4 the fits' ``on_bound`` flags and
+#: every run's status and failure message (``runs/status``, ``runs/failure``).
+CHUNK_FORMAT = "mlid-study-chunk-4"
+
+#: A run's status code -> reason: 0 the run went through; otherwise the first stage whose
+#: toolkit call refused it (every per-run figure of the run is then NaN). Codes are stored in
+#: chunk files: never renumber them.
+RUN_STATUS: dict[int, str] = {
+    0: "ok",
+    1: "fc identification",
+    2: "arx identification",
+    3: "fc fit",
+    4: "arx fit",
+}
 
 #: The arrays of a :class:`FrequencyResponseEstimate` a study keeps: the FRFs and their
 #: standard deviations (no bias, no settings).
@@ -155,6 +171,10 @@ class MethodRuns:
         The fit stopped on a tolerance.
     identified, fitted : dict of str to RunStatistics
         By response function: statistics of the estimate and of the fitted model.
+    on_bound : ndarray of bool, shape (runs, 7)
+        Each fitted parameter ended on a bound of the fit
+        (:attr:`identification.fit.PilotModelFitBatch.on_bound`); False for a failed run.
+        Left out, found from ``theta`` and the default bounds (the study fits with them).
     """
 
     estimate: FrequencyResponseEstimate
@@ -163,6 +183,18 @@ class MethodRuns:
     fit_converged: NDArray[np.bool_]
     identified: dict[str, RunStatistics]
     fitted: dict[str, RunStatistics]
+    on_bound: NDArray[np.bool_] = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.on_bound is None:
+            from identification.fit_settings import FitSettings
+
+            object.__setattr__(self, "on_bound", FitSettings().on_bound(self.theta))
+
+    @property
+    def any_on_bound(self) -> NDArray[np.bool_]:
+        """Per run: some fitted parameter ended on a bound, shape (runs,)."""
+        return np.any(self.on_bound, axis=1)
 
     def frf(self, resp: str) -> NDArray[np.complex128]:
         """``Hpe`` or ``Hpx`` of every run, shape (runs, m).
@@ -258,18 +290,44 @@ class StudyRuns:
         For the coherence of Eq. (A2).
     first_run_arx : FrequencyResponseEstimate or None
         The first run's ARX estimate on the dense grid with its standard deviations
-        (Fig. 8); held by chunk 0 only.
+        (Fig. 8), NaN where that run failed; held by chunk 0 only.
+    status : ndarray of int8, shape (runs,)
+        Each run's :data:`RUN_STATUS` code (0: went through); all 0 when left out.
+    failure : ndarray of str, shape (runs,)
+        The message of the error that failed each run (``""`` for a run that went through).
     """
 
     omega: NDArray[np.float64]
     methods: dict[str, MethodRuns]
     spectra: ForcingSpectra
     first_run_arx: FrequencyResponseEstimate | None = None
+    status: NDArray[np.int8] = None  # type: ignore[assignment]  # set in __post_init__
+    failure: NDArray[np.str_] = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        n = self.spectra.n_runs
+        if self.status is None:
+            object.__setattr__(self, "status", np.zeros(n, dtype=np.int8))
+        if self.failure is None:
+            object.__setattr__(self, "failure", np.full(n, "", dtype=str))
+        unknown = set(np.unique(self.status).tolist()) - set(RUN_STATUS)
+        if unknown:
+            raise ValueError(f"unknown run status codes {sorted(unknown)}; known: {RUN_STATUS}")
 
     @property
     def n_runs(self) -> int:
         """Number of runs."""
         return self.spectra.n_runs
+
+    @property
+    def failed(self) -> NDArray[np.bool_]:
+        """Runs that did not go through (every per-run figure NaN), shape (runs,)."""
+        return self.status != 0
+
+    def failed_by_reason(self) -> dict[str, int]:
+        """Number of failed runs per reason of :data:`RUN_STATUS` (reasons with none left out)."""
+        codes, counts = np.unique(self.status[self.failed], return_counts=True)
+        return {RUN_STATUS[int(c)]: int(k) for c, k in zip(codes, counts, strict=True)}
 
     @classmethod
     def concatenate(cls, parts: Sequence[StudyRuns]) -> StudyRuns:
@@ -288,6 +346,8 @@ class StudyRuns:
             },
             spectra=functools.reduce(operator.add, [p.spectra for p in parts]),
             first_run_arx=first.first_run_arx,
+            status=np.concatenate([p.status for p in parts]),
+            failure=np.concatenate([p.failure for p in parts]),
         )
 
     def to_arrays(self) -> dict[str, NDArray]:
@@ -296,13 +356,15 @@ class StudyRuns:
             "format": np.asarray(CHUNK_FORMAT),
             "omega": np.asarray(self.omega),
             "methods": np.asarray(list(self.methods)),
+            "runs/status": np.asarray(self.status, dtype=np.int8),
+            "runs/failure": np.asarray(self.failure, dtype=str),
         }
         _put_fields(out, "spectra", self.spectra)
         if self.first_run_arx is not None:
             _put_estimate(out, "first_run_arx", self.first_run_arx, with_omega=True)
         for name, m in self.methods.items():
             _put_estimate(out, f"{name}/estimate", m.estimate, with_omega=False)
-            for attr in ("theta", "crlb", "fit_converged"):
+            for attr in ("theta", "crlb", "fit_converged", "on_bound"):
                 out[f"{name}/{attr}"] = np.asarray(getattr(m, attr))
             for stage in ("identified", "fitted"):
                 for resp, st in getattr(m, stage).items():
@@ -335,29 +397,37 @@ class StudyRuns:
                     r: _get_fields(RunStatistics, z, f"{name}/identified/{r}") for r in RESPONSES
                 },
                 fitted={r: _get_fields(RunStatistics, z, f"{name}/fitted/{r}") for r in RESPONSES},
+                on_bound=z[f"{name}/on_bound"],
             )
         spectra = _get_fields(ForcingSpectra, z, "spectra")
         spectra = dataclasses.replace(spectra, n_runs=int(spectra.n_runs))
         first = None
         if "first_run_arx/omega" in z:
             first = _get_estimate(z, "first_run_arx", np.asarray(z["first_run_arx/omega"]), "arx")
-        return cls(omega=omega, methods=methods, spectra=spectra, first_run_arx=first)
+        return cls(
+            omega=omega,
+            methods=methods,
+            spectra=spectra,
+            first_run_arx=first,
+            status=np.asarray(z["runs/status"]),
+            failure=np.asarray(z["runs/failure"]),
+        )
 
 
 def per_run_arrays(arrays: Mapping[str, NDArray]) -> dict[str, NDArray]:
     """The arrays of a :meth:`StudyRuns.to_arrays` mapping that hold one row per run.
 
     Everything under a method's name (``fc/...``, ``arx/...``: estimates, parameters, CRLB,
-    convergence, statistics); not ``omega``, the spectra (summed over runs) or the first
-    run's dense estimate.
+    convergence, bound flags, statistics) and under ``runs/`` (status, failure); not
+    ``omega``, the spectra (summed over runs) or the first run's dense estimate.
 
     Parameters
     ----------
     arrays : mapping of str to ndarray
         As :meth:`StudyRuns.to_arrays` wrote them.
     """
-    methods = {str(v) for v in np.ravel(arrays["methods"])}
-    return {k: v for k, v in arrays.items() if k.split("/", 1)[0] in methods}
+    prefixes = {str(v) for v in np.ravel(arrays["methods"])} | {"runs"}
+    return {k: v for k, v in arrays.items() if k.split("/", 1)[0] in prefixes}
 
 
 # ------------------------------------------------------------------ flat arrays <-> objects
@@ -427,6 +497,7 @@ def _concat_method(parts: Sequence[MethodRuns]) -> MethodRuns:
         theta=np.concatenate([p.theta for p in parts]),
         crlb=np.concatenate([p.crlb for p in parts]),
         fit_converged=np.concatenate([p.fit_converged for p in parts]),
+        on_bound=np.concatenate([p.on_bound for p in parts]),
         identified={
             r: _concat_fields(RunStatistics, [p.identified[r] for p in parts]) for r in RESPONSES
         },

@@ -9,6 +9,10 @@ as it arrives, with the study's settings key, its index and row count and a sha2
 arrays (:mod:`mlid.study.chunk_file`). ``DIR/study.json`` holds the settings, the ARX orders
 and the chunk format.
 
+A run that the toolkit refuses (a singular FC run, a zero standard deviation in a fit) is a
+NaN row of its chunk, which goes on (:mod:`mlid.study.chunk`); each chunk with such runs
+gives a :class:`StudyWarning` naming them as it arrives.
+
 Resume. A study started again in the same directory computes only the chunks not on disk.
 First every chunk file there is checked against the study, whether or not ``study.json`` is
 there (the chunks carry their own settings key):
@@ -44,6 +48,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from identification.atomic import atomic_write_text
 from identification.jsonio import dumps
 from identification.orders import OrderError, check_orders
@@ -56,7 +62,7 @@ from mlid.study.chunk_file import (
 )
 from mlid.study.leftovers import remove_leftovers
 from mlid.study.orders import choose_arx_orders
-from mlid.study.results import CHUNK_FORMAT, StudyResult, StudyRuns
+from mlid.study.results import CHUNK_FORMAT, RUN_STATUS, StudyResult, StudyRuns
 from mlid.study.settings import StudyError, StudySettings, StudyWarning
 from mlid.study.workers import process_pool
 
@@ -98,7 +104,8 @@ def run_study(
     Warns
     -----
     StudyWarning
-        For each unreadable chunk file, deleted and computed again.
+        For each unreadable chunk file, deleted and computed again, and for each chunk
+        computed with failed runs (NaN rows; named with their reasons).
     """
     out = Path(out)
     t_start = time.perf_counter()
@@ -169,6 +176,7 @@ def _run_chunks(
         for fut in cf.as_completed(futures):
             chunk: ChunkResult = fut.result()
             write_chunk(chunk_path(chunk_dir, chunk.index), chunk, settings, arx_orders)
+            _warn_failed_runs(chunk, settings)
             if bar is not None:
                 bar.update(1)
             if on_chunk is not None:
@@ -178,6 +186,26 @@ def _run_chunks(
             executor.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
+
+
+def _warn_failed_runs(chunk: ChunkResult, settings: StudySettings) -> None:
+    """A :class:`StudyWarning` naming the runs of ``chunk`` that failed (NaN rows), if any."""
+    runs = chunk.runs
+    rows = np.flatnonzero(runs.failed)
+    if rows.size == 0:
+        return
+    first = chunk.index * settings.chunk_size
+    listed = ", ".join(
+        f"run {first + int(i)} ({RUN_STATUS[int(runs.status[i])]}: {runs.failure[i]})"
+        for i in rows[:3]
+    )
+    more = f" and {rows.size - 3} more" if rows.size > 3 else ""
+    warnings.warn(
+        f"chunk {chunk.index}: {rows.size} of {runs.n_runs} runs failed and are NaN rows "
+        f"(counted in the report's summary.json): {listed}{more}",
+        StudyWarning,
+        stacklevel=4,
+    )
 
 
 def _stored_chunks(chunk_dir: Path, settings: StudySettings, arx_orders: Sequence[int]) -> set[int]:

@@ -141,6 +141,80 @@ def test_table3_reading_counts_the_parameters(runs, expected) -> None:
     assert expected in readings.table3_reading(parameter_table(runs))
 
 
+ON_BOUND = 10  # FC fits of runs 0..9 end with tau_vl on its 20 s bound
+FAILED = RUNS - 1  # the last run failed: a NaN row
+
+
+def bounded_and_failed_runs() -> StudyRuns:
+    """ARX_BETTER's runs with FC's tau_vl held at its 20 s bound in runs 0..9 and the last
+    run failed in FC's identification (every per-run figure of both methods NaN, status 1)."""
+    import dataclasses
+
+    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    methods = {}
+    for m, mr in runs.methods.items():
+        theta = mr.theta.copy()
+        if m == "fc":
+            theta[:ON_BOUND, 1] = 20.0
+        theta[FAILED] = np.nan
+        est = mr.estimate
+        nan_row = {
+            k: np.where(np.arange(RUNS)[:, None] == FAILED, np.nan, getattr(est, k))
+            for k in ("Hpe", "Hpx", "std_mag_Hpe", "std_mag_Hpx", "std_phase_Hpe", "std_phase_Hpx")
+        }
+        for stage in (mr.identified, mr.fitted):
+            for st in stage.values():
+                for f in dataclasses.fields(st):
+                    if getattr(st, f.name) is not None:
+                        getattr(st, f.name)[FAILED] = np.nan
+        methods[m] = dataclasses.replace(
+            mr,
+            theta=theta,
+            estimate=dataclasses.replace(est, **nan_row),
+            on_bound=None,  # found from theta
+        )
+    status = np.zeros(RUNS, dtype=np.int8)
+    status[FAILED] = 1
+    failure = np.full(RUNS, "", dtype=object)
+    failure[FAILED] = "SingularEquationsError: singular"
+    return dataclasses.replace(runs, methods=methods, status=status, failure=failure.astype(str))
+
+
+def test_table3_leaves_out_fits_on_bounds_and_failed_runs() -> None:
+    runs = bounded_and_failed_runs()
+    rows = {r["parameter"]: r for r in parameter_table(runs)}
+    fc = runs.methods["fc"].theta
+    inside, counted = slice(ON_BOUND, FAILED), slice(0, FAILED)  # the runs each MAE counts
+    for j, name in enumerate(FIT_PARAMETER_NAMES):
+        err = np.abs(fc[:, j] - TRUE_THETA[j])
+        # the same sums as the table's, formed alike: equal to rounding
+        assert rows[name]["fc_mae"] == pytest.approx(np.mean(err[inside]), rel=1e-12)
+        assert rows[name]["fc_mae_all_fits"] == pytest.approx(np.mean(err[counted]), rel=1e-12)
+        # shares of the 39 fits made (the failed run has none): exact fractions
+        assert rows[name]["fc_on_bound"] == (ON_BOUND / FAILED if name == "tau_vl" else 0.0)
+        assert rows[name]["arx_on_bound"] == 0.0
+    text = readings.table3_reading(list(rows.values()), runs)
+    assert f"FC tau_vl {ON_BOUND / FAILED:.1%}." in text
+    assert f"FC {FAILED - ON_BOUND} of {RUNS}, ARX {FAILED} of {RUNS} runs" in text
+    assert f"1 of {RUNS} runs failed and are left out of every figure (fc identification 1" in text
+
+
+def test_report_of_runs_with_a_failed_run(tmp_path: Path) -> None:
+    runs = bounded_and_failed_runs()
+    summary = write_report(_result(runs), tmp_path)
+    assert summary["runs_failed"] == {
+        "total": 1,
+        "by_reason": {"fc identification": 1},
+        "runs": [{"run": FAILED, "reason": "fc identification", "message": runs.failure[FAILED]}],
+    }
+    assert summary["fc_tau_vl_at_bound_fraction"] == ON_BOUND / FAILED
+    # The failed run's NaN crossover is a failure's: not counted as a run without crossover.
+    assert summary["no_crossover_runs"]["fc_Hpe"] == 0
+    # Fig. 9's ratios are over the 39 runs that went through: finite (a NaN row left out).
+    assert np.all(np.isfinite(summary["std_agreement"]["fc_Hpe"]["ratio"]))
+    assert "1 of 40 runs failed" in (tmp_path / "report.md").read_text()
+
+
 @pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, 24), (FC_BETTER, 0)])
 def test_fig8_reading_says_which_method_is_closer(runs, count) -> None:
     # Errors 0.05 |H_true| x scale at every frequency: the smaller scale is closer at all 24.

@@ -61,7 +61,10 @@ def test_report_files(small_study) -> None:
     ):
         assert (out / name).is_file(), name
     header = (out / "table3.csv").read_text().splitlines()[0]
-    assert header == "parameter,true,fc_mae,arx_mae,paper_fc_mae,paper_arx_mae"
+    assert header == (
+        "parameter,true,fc_mae,arx_mae,fc_on_bound,arx_on_bound,fc_mae_all_fits,"
+        "arx_mae_all_fits,paper_fc_mae,paper_arx_mae"
+    )
     stored = json.loads((out / "summary.json").read_text())
     assert stored["runs"] == 24 and stored["complete"] is True
     assert set(stored["versions"]) >= {"numpy", "scipy", "gymnasium"}
@@ -141,6 +144,12 @@ def test_resume_refuses_a_chunk_of_the_old_format(tmp_path: Path) -> None:
     arrays = dict(np.load(chunk))
     np.savez(chunk, **arrays, format=np.asarray("mlid-study-chunk-2"))
     with pytest.raises(StudyError, match=re.escape(str(chunk)) + ".*format 'mlid-study-chunk-2'"):
+        _run(s, tmp_path)
+    # Format 3 (no bound flags, no run status): refused, naming the format written now.
+    np.savez(chunk, **arrays, format=np.asarray("mlid-study-chunk-3"))
+    with pytest.raises(
+        StudyError, match=r"format 'mlid-study-chunk-3'; this version writes .*'mlid-study-chunk-4'"
+    ):
         _run(s, tmp_path)
 
 
