@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
-from identification.paper import RECOMMENDED_ORDERS, RECOMMENDED_RATE
-from mlid.cli.common import CliError, in_path, out_dir, parse_arx_orders
+from mlid.cli.common import CliError, in_path, out_dir
 
 __all__ = ["add_compare_arguments", "run_compare"]
+
+#: Options of earlier versions, now fields of the recipe (refused with the way to say it).
+_REMOVED = {"arx_orders": ("--arx-orders", "arx_orders"), "arx_rate": ("--arx-rate", "arx_rate")}
 
 
 def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,7 +21,8 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
     ----------
     parser : argparse.ArgumentParser
         The ``compare`` sub-parser; gets EPISODE..., ``--out DIR``, ``--labels``,
-        ``--arx-orders``, ``--arx-rate`` and ``--quiet``.
+        ``--recipe`` and ``--quiet`` (and, hidden, the removed ``--arx-orders`` and
+        ``--arx-rate``, refused with the recipe field that replaces them).
     """
     parser.add_argument(
         "files",
@@ -33,43 +37,32 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
         "--labels", default=None, help="comma-separated labels, one per file (default: stems)"
     )
     parser.add_argument(
-        "--arx-orders",
-        default=None,
-        metavar="NA,NBE,NBX,NKE,NKX",
-        help="ARX orders and delays at the ARX rate (default "
-        + ",".join(map(str, RECOMMENDED_ORDERS))
-        + ", validated for the seed paper's data, for every pilot; 'search' for FPE)",
+        "--recipe",
+        default="default",
+        metavar="NAME|FILE.json",
+        help="identification recipe of every pilot: 'default' (validated for any recording), "
+        "'paper' (the Monte Carlo study's) or a recipe .json (a compare.json works too); the "
+        "runs are averaged (default: %(default)s)",
     )
-    parser.add_argument(
-        "--arx-rate",
-        default=None,
-        metavar="HZ",
-        help=f"ARX sample rate [Hz] (default {RECOMMENDED_RATE:g}, validated for the seed paper's "
-        "data; 'native' keeps the recorded rate)",
-    )
+    for flag in ("--arx-orders", "--arx-rate"):
+        parser.add_argument(flag, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--quiet", action="store_true", help="no summary")
 
 
-def _parse_orders(text: str | None) -> tuple[int, ...] | None:
-    if text is None:
-        return RECOMMENDED_ORDERS
-    if text.strip().lower() == "search":
-        return None
-    return parse_arx_orders(text)
+def _recipe(args: argparse.Namespace) -> Any:
+    """The recipe of ``--recipe``; the removed ``--arx-orders``/``--arx-rate`` refused."""
+    from identification.recipe import RecipeError, load_recipe
 
-
-def _parse_rate(text: str | None) -> float | None:
-    if text is None:
-        return RECOMMENDED_RATE
-    if text.strip().lower() == "native":
-        return None
+    for attr, (flag, field) in _REMOVED.items():
+        if getattr(args, attr, None) is not None:
+            raise CliError(
+                f'{flag} was removed: the recipe decides it; put "{field}" in a recipe .json '
+                "and pass --recipe FILE.json"
+            )
     try:
-        rate = float(text)
-    except ValueError:
-        raise CliError(f"--arx-rate expects a rate [Hz] or 'native'; got {text!r}") from None
-    if not math.isfinite(rate) or rate <= 0:
-        raise CliError(f"--arx-rate must be a positive rate [Hz]; got {text!r}")
-    return rate
+        return load_recipe(getattr(args, "recipe", None) or "default")
+    except RecipeError as exc:
+        raise CliError(f"--recipe: {exc}") from None
 
 
 def _parse_labels(text: str | None, n_files: int) -> list[str] | None:
@@ -89,11 +82,14 @@ def _parse_labels(text: str | None, n_files: int) -> list[str] | None:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    """``mlid compare FILES... --out DIR [--labels a,b,...]``: write the comparison; returns 0.
+    """``mlid compare FILES... --out DIR [--labels a,b,...] [--recipe NAME|FILE.json]``:
+    write the comparison; returns 0.
 
-    Every input is checked before any work: at least 1 file, every file present and
-    readable, one unique label per file, ``DIR`` an existing writable directory or one that
-    can be created. ``DIR`` is created only when the comparison is done and written:
+    Every pilot is identified with the recipe (:func:`mlid.compare.compare_pilots`), which
+    ``compare.json`` records with its key. Every input is checked before any work: at least
+    1 file, every file present and readable, one unique label per file, a known recipe or a
+    readable recipe file, ``DIR`` an existing writable directory or one that can be
+    created. ``DIR`` is created only when the comparison is done and written:
     ``DIR/compare.md``, ``DIR/compare.json`` and ``DIR/bode.png``
     (:meth:`~mlid.compare.PilotComparison.save`). A pilot whose data cannot be identified is
     listed with ``status: failed`` and its reason; it does not stop the others.
@@ -101,14 +97,15 @@ def run_compare(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        ``files`` and ``out``, and where present ``labels``, ``arx_orders``, ``arx_rate``
-        (strings as on the command line) and ``quiet``.
+        ``files`` and ``out``, and where present ``labels``, ``recipe`` (strings as on the
+        command line) and ``quiet``.
 
     Raises
     ------
     CliError
-        For no files, a missing or unreadable file, labels that do not match, bad orders or
-        rate, or a ``DIR`` that cannot be written.
+        For no files, a missing or unreadable file, labels that do not match, an unknown
+        recipe or a bad recipe file, the removed ``--arx-orders``/``--arx-rate``, or a
+        ``DIR`` that cannot be written.
     """
     from mlid.compare import compare_pilots
 
@@ -116,19 +113,25 @@ def run_compare(args: argparse.Namespace) -> int:
     if not files:
         raise CliError("mlid compare needs at least 1 episode file; got none")
     labels = _parse_labels(getattr(args, "labels", None), len(files))
-    orders = _parse_orders(getattr(args, "arx_orders", None))
-    rate = _parse_rate(getattr(args, "arx_rate", None))
+    recipe = _recipe(args)
     out = out_dir(args.out)
-    result = compare_pilots(files, labels, arx_orders=orders, arx_rate=rate)
+    result = compare_pilots(files, labels, recipe=recipe)
     paths = result.save(out)
     if not getattr(args, "quiet", False):
-        print(f"mlid compare: {len(result.pilots)} pilot(s)")
+        print(
+            f"mlid compare: {len(result.pilots)} pilot(s), recipe "
+            f"{result.settings['recipe_name']} (key {result.settings['recipe_key'][:12]})"
+        )
         for p in result.pilots:
             wc = p.crossovers.get("arx", {}).get("Hpe")
             ok = wc is not None and math.isfinite(float(wc.omega_c))
             wc_text = f"{float(wc.omega_c):.4g} rad/s" if ok else "n/a"
+            if p.arx_stable is False:
+                wc_text = "unstable ARX model"
+            rate = "n/a" if p.arx_rate_hz is None else f"{p.arx_rate_hz:g} Hz"
             print(
-                f"  {p.label:16s} RMS e {p.rms_e:.4g} rad, Hpe Hc crossover (ARX) {wc_text}, "
+                f"  {p.label:16s} RMS e {p.rms_e:.4g} rad, ARX at {rate}, "
+                f"Hpe Hc crossover (ARX) {wc_text}, "
                 f"status {p.status}" + (f" ({p.reason})" if p.reason else "")
             )
         for path in paths.values():

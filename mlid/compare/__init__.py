@@ -5,12 +5,21 @@ every pilot goes through the same steps (:func:`~mlid.compare.identify.identify_
 
 1. RMS of the error ``e`` [rad] and of the control ``u`` [control unit] over all runs and
    samples (the runs as flown, before averaging).
-2. The runs are averaged in the time domain (Sec. III.D; :meth:`Episode.average`) and
-   identified with Fourier coefficients (FC, Sec. III, :func:`fc_identify`) and with a MISO
-   ARX model (Sec. IV, :func:`arx_identify`) at ``arx_rate`` [Hz] with ``arx_orders``: at the
-   input frequencies and on a dense grid up to 0.99 times the ARX model's Nyquist frequency.
+2. The runs are averaged in the time domain (Sec. III.D) and identified by
+   :func:`identification.pipeline.identify` with the comparison's recipe
+   (:class:`~identification.recipe.IdentificationSettings`; the default recipe unless one is
+   given, used with ``average=True``, :func:`~mlid.compare.identify.compare_recipe`): Fourier
+   coefficients (FC, Sec. III) and a MISO ARX model (Sec. IV) at the same detected input
+   frequencies, the ARX working rate, anti-aliasing filter and structure (orders and
+   delays, stable models only by default) chosen by the recipe for each pilot. The ARX
+   estimate compare reports is exactly ``identify(episode, recipe).arx.estimate``. For the
+   crossover and the Bode plot the same ARX model is also evaluated on a dense grid: the
+   recipe's when it asks for one (``frequencies="dense"``), else compare's own
+   (:data:`DENSE_POINTS` log-spaced points up to 0.99 times the model's Nyquist frequency,
+   Eqs. 13-17 of the model's parameters; no second fit).
 3. The pilot model (Fig. 5) is fitted to the ARX estimate at the input frequencies, weighted
-   by its standard deviations (:func:`fit_pilot_model`), with the CRLB of Eq. (A4).
+   by its standard deviations, with the recipe's fit settings (:func:`fit_pilot_model`) and
+   the CRLB of Eq. (A4).
 4. Crossover frequency and phase margin of ``Hpe Hc`` and ``Hpx Hc`` (``Hc = Kc / s^2``) from
    the ARX estimate on the dense grid, from the fitted model and from the FC points
    (:func:`crossover`, :func:`crossover_of`). A crossover outside the band of the input
@@ -32,23 +41,27 @@ every pilot goes through the same steps (:func:`~mlid.compare.identify.identify_
 
    per response, with the magnitude standard deviations of Eqs. (5), (7) and (16).
 
-The ARX defaults (orders ``(8, 8, 8, 3, 2)`` at 10 Hz) are the recipe this project validated
-for the seed paper's data (the paper gives neither orders nor a rate;
-:data:`identification.paper.RECOMMENDED_ORDERS`, :data:`~identification.paper.RECOMMENDED_RATE`),
-applied to every pilot alike.
+The comparison records its recipe (``to_dict`` and ``key``) in ``settings`` and at the top
+of ``compare.json`` (which :func:`~identification.recipe.load_recipe` reads back, so
+``mlid compare --recipe DIR/compare.json`` repeats a comparison's recipe). Orders or a rate
+of one's own go into the recipe: ``recipe=IdentificationSettings.default().replace(
+arx_orders=(8, 8, 8, 3, 2), arx_rate=10.0)``.
 
 Failures. A pilot whose data cannot be identified as asked -- a step that raises one of the
 project's errors (:class:`~identification.errors.MlidError`), such as runs with different
-forcing functions (:class:`ForcingMismatchError`) -- is marked ``status: failed`` with the
+forcing functions (:class:`ForcingMismatchError`), or an unstable ARX model (flag
+``"unstable"``: its estimates are NaN, shown as ``unstable``, never as numbers, and no fit
+or ARX crossover is derived from it) -- is marked ``status: failed`` with the
 ``reason`` in the table, ``compare.json`` and ``compare.md``; the later steps that need the
 failed step's result are skipped and the other pilots are still compared. Any other exception
 is a bug and propagates. Results that exist but should not be trusted (fitted parameters on
-their bounds, a singular CRLB, no crossover, an extrapolated crossover, a diverging ARX
-simulation) are listed in ``warnings``.
+their bounds, a singular CRLB, no crossover, an extrapolated crossover) are listed in
+``warnings``.
 
 Modules: :mod:`~mlid.compare.identify` (one pilot's steps), :mod:`~mlid.compare.pilot` (its
 result), :mod:`~mlid.compare.comparison` (all pilots: table, Markdown, JSON, Bode overlay).
-``mlid compare A.npz B.npz ... --out DIR [--labels a,b]`` (:mod:`mlid.cli.compare`) writes
+``mlid compare A.npz B.npz ... --out DIR [--labels a,b] [--recipe NAME|FILE.json]``
+(:mod:`mlid.cli.compare`) writes
 ``DIR/compare.md``, ``DIR/compare.json`` and ``DIR/bode.png``.
 """
 
@@ -60,17 +73,15 @@ from pathlib import Path
 from typing import Any
 
 from identification.episode import Episode
-from identification.fit import FitSettings
-from identification.paper import RECOMMENDED_ORDERS, RECOMMENDED_RATE
 from identification.pilot_model import KC_DEFAULT
+from identification.recipe import IdentificationSettings
 from mlid.compare.comparison import FILES, PilotComparison, format_value
 from mlid.compare.identify import (
     DENSE_POINTS,
     CompareError,
     ForcingMismatchError,
     check_Kc,
-    check_orders,
-    check_rate,
+    compare_recipe,
     identify_pilot,
 )
 from mlid.compare.pilot import AGREEMENT_Z, SIGNIFICANCE_Z, PilotIdentification
@@ -85,6 +96,7 @@ __all__ = [
     "PilotComparison",
     "PilotIdentification",
     "compare_pilots",
+    "compare_recipe",
     "format_value",
     "identify_pilot",
 ]
@@ -137,14 +149,31 @@ def _check_labels(given: Sequence[str] | None, n_pilots: int) -> list[str] | Non
     return labels
 
 
+#: Keyword arguments of earlier versions, now fields of the recipe.
+_REMOVED = {
+    "arx_orders": "recipe=IdentificationSettings.default().replace(arx_orders=...)",
+    "arx_rate": "recipe=IdentificationSettings.default().replace(arx_rate=...)",
+    "fit_settings": "recipe=IdentificationSettings.default().replace(fit=...)",
+}
+
+
+def _refuse_removed(removed: dict[str, Any]) -> None:
+    for name in removed:
+        if name in _REMOVED:
+            raise CompareError(
+                f"compare_pilots no longer takes {name}=: the recipe decides it; use "
+                f"{_REMOVED[name]}"
+            )
+        raise TypeError(f"compare_pilots() got an unexpected keyword argument {name!r}")
+
+
 def compare_pilots(
     episodes: Sequence[Episode | str | os.PathLike[str]],
     labels: Sequence[str] | None = None,
     *,
-    arx_orders: Sequence[int] | None = RECOMMENDED_ORDERS,
-    arx_rate: float | None = RECOMMENDED_RATE,
+    recipe: IdentificationSettings | str | None = None,
     Kc: float = KC_DEFAULT,
-    fit_settings: FitSettings | None = None,
+    **removed: Any,
 ) -> PilotComparison:
     """Identify every pilot the same way and compare (see the module docstring for the steps).
 
@@ -158,30 +187,30 @@ def compare_pilots(
     labels : sequence of str, optional
         One unique, non-empty label per pilot; by default the file stem, else the episode's
         ``metadata["pilot"]``, else ``"pilot i"``.
-    arx_orders : (na, nb_e, nb_x, nk_e, nk_x) or None
-        ARX orders and delays [samples at ``arx_rate``]; ``None`` searches them by FPE per
-        pilot. By default the orders validated for the seed paper's data
-        (:data:`~identification.paper.RECOMMENDED_ORDERS`).
-    arx_rate : float or None
-        Sample rate [Hz] of the ARX identification (anti-aliased and resampled first,
-        Sec. IV.D); ``None`` keeps the recorded rate. By default the rate validated for the
-        seed paper's data (10 Hz, :data:`~identification.paper.RECOMMENDED_RATE`).
+    recipe : IdentificationSettings, str or None
+        The identification recipe of every pilot: a recipe, a name (``"default"``,
+        ``"paper"``) or a recipe ``.json``; the default recipe when left out. The runs are
+        averaged whatever it says (:func:`compare_recipe`); its ``fit`` settings are the
+        pilot-model fit's.
     Kc : float
-        Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit].
-    fit_settings : FitSettings, optional
-        Bounds and starts of the pilot-model fit.
+        Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit], for the
+        crossovers.
 
     Returns
     -------
     PilotComparison
         One :class:`PilotIdentification` per pilot, in order; a pilot whose data could not
-        be identified has ``status == "failed"`` and its ``reason``.
+        be identified (or whose ARX model is unstable) has ``status == "failed"`` and its
+        ``reason``. ``settings`` records the recipe and its key.
 
     Raises
     ------
     CompareError
-        For no episodes, a label count that does not match, empty or repeated labels, or bad
-        ``arx_orders``/``arx_rate``/``Kc``.
+        For no episodes, a label count that does not match, empty or repeated labels, a bad
+        ``Kc``, or a keyword of earlier versions (``arx_orders``, ``arx_rate``,
+        ``fit_settings``: the message says which recipe field replaces it).
+    RecipeError
+        For an unknown recipe name or a bad recipe file.
     FileNotFoundError
         For a path with no file (from :meth:`Episode.load`).
     EpisodeFormatError
@@ -198,13 +227,14 @@ def compare_pilots(
     ... )
     >>> print(result.to_markdown())  # doctest: +SKIP
     """
-    # Long by its docstring only (six documented arguments); the body is about 35 lines.
+    # Long by its docstring only (five documented arguments); the body is about 35 lines.
+    _refuse_removed(removed)
     if isinstance(episodes, (str, os.PathLike, Episode)):
         raise TypeError("episodes must be a sequence of episodes or paths, not a single one")
     items = list(episodes)
     if not items:
         raise CompareError("compare_pilots needs at least 1 episode (or episode file); got none")
-    orders, rate, Kc = check_orders(arx_orders), check_rate(arx_rate), check_Kc(Kc)
+    used, Kc = compare_recipe(recipe), check_Kc(Kc)
     names = _check_labels(labels, len(items))
     loaded = [_load(item, i) for i, item in enumerate(items)]
     if names is None:
@@ -215,18 +245,19 @@ def compare_pilots(
             ]
         )
     pilots = tuple(
-        identify_pilot(
-            ep, lab, source=src, arx_orders=orders, arx_rate=rate, Kc=Kc, fit_settings=fit_settings
-        )
+        identify_pilot(ep, lab, source=src, recipe=used, Kc=Kc)
         for (ep, src), lab in zip(loaded, names, strict=True)
     )
     settings = {
-        "arx_orders": None if orders is None else orders.to_dict(),
-        "arx_rate_hz": rate,
+        "recipe_name": used.name,
+        "recipe": used.to_dict(),
+        "recipe_key": used.key(),
         "Kc": Kc,
         "agreement_z": AGREEMENT_Z,
         "significance_z": SIGNIFICANCE_Z,
-        "dense_points": DENSE_POINTS,
+        "dense_grid": "the recipe's dense grid"
+        if used.frequencies == "dense"
+        else f"{DENSE_POINTS} log-spaced points up to 0.99 of the ARX Nyquist frequency",
         "averaged": "runs averaged in the time domain before FC and ARX (Sec. III.D)",
     }
     return PilotComparison(pilots=pilots, settings=settings)

@@ -19,6 +19,7 @@ from identification.atomic import atomic_write_text
 from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import dumps, to_jsonable
 from identification.pilot_model import FIT_PARAMETER_NAMES, KC_DEFAULT, PilotModelParameters
+from identification.recipe import IdentificationSettings
 from mlid.compare.pilot import (
     AGREEMENT_Z,
     RESPONSES,
@@ -81,6 +82,12 @@ def _crossover_cell(p: PilotIdentification, src: str, resp: str) -> str:
     return cell
 
 
+def _arx_cell(p: PilotIdentification, cell: str) -> str:
+    """``"unstable"`` in place of an ARX-derived cell of a pilot whose ARX model is unstable
+    (its estimates are NaN: nothing is derived from them)."""
+    return "unstable (ARX)" if p.arx_stable is False else cell
+
+
 def _input_band(p: PilotIdentification) -> FrequencyResponseEstimate:
     """``p.arx_dense`` from half the lowest to 1.25 times the highest input frequency."""
     est = p.arx_dense
@@ -106,12 +113,21 @@ class PilotComparison:
     pilots : tuple of PilotIdentification
         In the order given.
     settings : dict
-        ``arx_orders``, ``arx_rate_hz``, ``Kc``, ``agreement_z``, ``significance_z``,
-        ``dense_points`` (JSON-ready).
+        ``recipe_name``, ``recipe`` (:meth:`IdentificationSettings.to_dict`), ``recipe_key``
+        (its sha256), ``Kc``, ``agreement_z``, ``significance_z``, ``dense_grid``,
+        ``averaged`` (JSON-ready).
     """
 
     pilots: tuple[PilotIdentification, ...]
     settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def recipe(self) -> IdentificationSettings | None:
+        """The recipe every pilot was identified with (``None`` if not recorded)."""
+        record = self.settings.get("recipe")
+        if record is None:
+            return None
+        return IdentificationSettings.from_dict(record, source="comparison settings")
 
     @property
     def labels(self) -> list[str]:
@@ -129,9 +145,13 @@ class PilotComparison:
         return [p.row() for p in self.pilots]
 
     def to_json_dict(self) -> dict[str, Any]:
-        """``{"settings", "table", "pilots"}``, strict JSON (``None`` for nan and inf)."""
+        """``{"recipe", "recipe_key", "settings", "table", "pilots"}``, strict JSON (``None``
+        for nan and inf); the top-level ``recipe`` lets
+        :func:`~identification.recipe.load_recipe` read the file as a recipe."""
         return to_jsonable(
             {
+                "recipe": self.settings.get("recipe"),
+                "recipe_key": self.settings.get("recipe_key"),
                 "settings": self.settings,
                 "table": self.table(),
                 "pilots": [p.to_json_dict() for p in self.pilots],
@@ -140,17 +160,16 @@ class PilotComparison:
 
     def _markdown_intro(self, heads: str, n_pilots: int) -> list[str]:
         s = self.settings
-        orders = s.get("arx_orders")
-        rate = s.get("arx_rate_hz")
+        key = s.get("recipe_key") or ""
         return [
             "# Pilot comparison",
             "",
-            "Every pilot identified the same way: runs averaged in the time domain (Sec. III.D), "
-            "FC (Sec. III) and MISO ARX "
-            f"(orders {tuple(orders.values()) if orders else 'searched by FPE'}, "
-            f"at {f'{rate:g} Hz' if rate else 'the recorded rate'}); the pilot model "
-            "fitted to the ARX estimate at the input frequencies; crossovers of `Hpe Hc` and "
-            f"`Hpx Hc` with `Hc = {s.get('Kc', KC_DEFAULT):g}/s^2`.",
+            f"Every pilot identified with the recipe `{s.get('recipe_name', 'n/a')}` (key "
+            f"`{key[:12]}`, in compare.json): runs averaged in the time domain (Sec. III.D), "
+            "FC (Sec. III) and MISO ARX (Sec. IV) at the same detected input frequencies, the "
+            "ARX rate and structure chosen by the recipe for each pilot (below); the pilot "
+            "model fitted to the ARX estimate at the input frequencies; crossovers of `Hpe Hc` "
+            f"and `Hpx Hc` with `Hc = {s.get('Kc', KC_DEFAULT):g}/s^2`.",
             "",
             f"| quantity | {heads} |",
             "|---|" + "---|" * n_pilots,
@@ -165,16 +184,34 @@ class PilotComparison:
         add("runs", [format_value(r["runs"]) for r in rows])
         add("RMS e [rad]", [format_value(r["rms_e_rad"]) for r in rows])
         add("RMS u [control unit]", [format_value(r["rms_u"]) for r in rows])
+        add("ARX rate [Hz]", [format_value(r["arx_rate_hz"]) for r in rows])
         add(
-            "VAF of the ARX model, Eq. (A3) [%]", [format_value(r["vaf_arx_percent"]) for r in rows]
+            "ARX orders (na, nb_e, nb_x, nk_e, nk_x)",
+            ["n/a" if r["arx_orders"] is None else str(tuple(r["arx_orders"])) for r in rows],
+        )
+        add("ARX model stable", [format_value(r["arx_stable"]) for r in rows])
+        add(
+            "VAF of the ARX model, Eq. (A3) [%]",
+            [
+                _arx_cell(p, format_value(r["vaf_arx_percent"]))
+                for p, r in zip(self.pilots, rows, strict=True)
+            ],
         )
         vaf_fit = [[format_value(r[f"vaf_fit_{k}_percent"]) for k in RESPONSES] for r in rows]
-        add("VAF of the fit, Hpe / Hpx [%]", [" / ".join(v) for v in vaf_fit])
+        add(
+            "VAF of the fit, Hpe / Hpx [%]",
+            [_arx_cell(p, " / ".join(v)) for p, v in zip(self.pilots, vaf_fit, strict=True)],
+        )
         for resp in RESPONSES:
             for src, source_title in _SOURCE_TITLE.items():
                 add(
                     f"{resp} Hc crossover, phase margin ({source_title})",
-                    [_crossover_cell(p, src, resp) for p in self.pilots],
+                    [
+                        _crossover_cell(p, src, resp)
+                        if src == "fc"
+                        else _arx_cell(p, _crossover_cell(p, src, resp))
+                        for p in self.pilots
+                    ],
                 )
         n_in = [None if p.arx is None else int(p.arx.omega.size) for p in self.pilots]
         cells = []
@@ -183,6 +220,8 @@ class PilotComparison:
                 f"{src.upper()} {_fraction(r[f'Hpx_significant_fraction_{src}'], n, False)}"
                 for src in p.hpx_z
             ]
+            if p.arx_stable is False:
+                parts.append("ARX unstable")
             cells.append(
                 format_value(r["Hpx_nonzero"]) + (f" ({', '.join(parts)})" if parts else "")
             )
@@ -194,7 +233,10 @@ class PilotComparison:
         for resp in RESPONSES:
             add(
                 f"FC and ARX agree within {AGREEMENT_Z:g} combined std, {resp}",
-                [_fraction(r[f"agreement_{resp}"], n) for r, n in zip(rows, n_in, strict=True)],
+                [
+                    _arx_cell(p, _fraction(r[f"agreement_{resp}"], n))
+                    for p, r, n in zip(self.pilots, rows, n_in, strict=True)
+                ],
             )
         add("status", [r["status"] for r in rows])
         return lines
@@ -214,7 +256,7 @@ class PilotComparison:
                 at = {} if p.fit is None else parameters_at_bounds(p.fit)
                 if name in at:
                     cell += f" ({at[name]} bound)"
-                cells.append(cell if r[name] is not None else "n/a")
+                cells.append(cell if r[name] is not None else _arx_cell(p, "n/a"))
             lines.append(
                 f"| {name} [{PilotModelParameters.UNITS[name]}] | " + " | ".join(cells) + " |"
             )
@@ -261,12 +303,16 @@ class PilotComparison:
         from identification.plotting import bode_plot
 
         ok = [p for p in self.pilots if p.arx_dense is not None]
-        rate = self.settings.get("arx_rate_hz")
         title = (
-            f"ARX estimates ({f'{rate:g} Hz' if rate else 'recorded rate'}) over the input "
+            f"ARX estimates (recipe {self.settings.get('recipe_name', 'n/a')}) over the input "
             f"band, bands: {confidence:.0%} confidence"
         )
-        missing = [p.label for p in self.pilots if p.arx_dense is None]
+        unstable = [p.label for p in self.pilots if p.arx_stable is False]
+        missing = [
+            p.label for p in self.pilots if p.arx_dense is None and p.arx_stable is not False
+        ]
+        if unstable:
+            title += f"; ARX unstable for {', '.join(unstable)}"
         if missing:
             title += f"; no ARX estimate for {', '.join(missing)}"
         with warnings.catch_warnings():

@@ -1,7 +1,10 @@
 r"""Identify one pilot the way :func:`~mlid.compare.compare_pilots` identifies every pilot.
 
 :func:`identify_pilot` runs steps 1-6 of :mod:`mlid.compare` on one recording and returns a
-:class:`~mlid.compare.pilot.PilotIdentification`. A step that raises a project error
+:class:`~mlid.compare.pilot.PilotIdentification`. FC and ARX come from
+:func:`identification.pipeline.identify` with the comparison's recipe
+(:func:`compare_recipe`), so that compare reports exactly the numbers every other entry
+point gives for the same runs and recipe. A step that raises a project error
 (:class:`~identification.errors.MlidError`: data that cannot be identified as asked, such as
 runs with different forcing functions) is recorded in ``failures`` and the later steps that
 need its result are skipped; any other exception is a bug and propagates.
@@ -11,22 +14,21 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from identification.arx import ArxOrders, arx_identify, input_omega
 from identification.episode import Episode
 from identification.errors import InputError, MlidError
-from identification.fit import FitSettings, PilotModelFit, fit_pilot_model
-from identification.fourier import fc_identify
+from identification.fit import PilotModelFit, fit_pilot_model
 from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import to_jsonable
 from identification.metrics import Crossover, NoCrossoverWarning, crossover
-from identification.paper import RECOMMENDED_ORDERS, RECOMMENDED_RATE
 from identification.pilot_model import KC_DEFAULT, hc_frf
+from identification.pipeline import ArxResult, identify
+from identification.recipe import IdentificationSettings, load_recipe
 from mlid.compare.pilot import (
     AGREEMENT_Z,
     RESPONSES,
@@ -41,20 +43,20 @@ __all__ = [
     "CompareError",
     "ForcingMismatchError",
     "check_Kc",
-    "check_orders",
-    "check_rate",
+    "compare_recipe",
     "identify_pilot",
 ]
 
-#: Points of the dense ARX grid (log-spaced) for the crossover and the Bode plot.
+#: Points of compare's dense ARX grid (log-spaced) for the crossover and the Bode plot, used
+#: when the recipe asks for the input frequencies only (``frequencies="input"``).
 DENSE_POINTS = 500
 
 T = TypeVar("T")
 
 
 class CompareError(InputError):
-    """An argument of the comparison (episodes, labels, ARX orders or rate, ``Kc``) that
-    cannot be used: the message names it and what was expected."""
+    """An argument of the comparison (episodes, labels, recipe, ``Kc``) that cannot be used:
+    the message names it and what was expected."""
 
 
 class ForcingMismatchError(CompareError):
@@ -62,60 +64,29 @@ class ForcingMismatchError(CompareError):
     time domain (Sec. III.D)."""
 
 
-def check_orders(orders: Any) -> ArxOrders | None:
-    """``orders`` as :class:`~identification.arx.ArxOrders`, or ``None`` (search by FPE).
+def compare_recipe(recipe: IdentificationSettings | str | None) -> IdentificationSettings:
+    """The recipe every pilot of a comparison is identified with.
+
+    The comparison averages each pilot's runs in the time domain (Sec. III.D; one estimate
+    per pilot): a recipe that does not average is used with ``average=True`` and named
+    ``"<name>+average"`` (as ``mlid identify --average`` names it); every other field is the
+    recipe's.
 
     Parameters
     ----------
-    orders : (na, nb_e, nb_x, nk_e, nk_x) or None
-        Five integers (``na >= 0``, ``nb_e >= 1``, ``nb_x >= 1``, ``nk_e >= 0``,
-        ``nk_x >= 0``) [samples at the ARX rate].
+    recipe : IdentificationSettings, str or None
+        A recipe, a name (``"default"``, ``"paper"``), a recipe ``.json`` (or a result file
+        with a ``recipe`` entry, such as ``compare.json``); ``None`` is the default recipe.
 
     Raises
     ------
-    CompareError
-        For anything else.
+    RecipeError
+        For an unknown name or a bad recipe file (:func:`identification.recipe.load_recipe`).
     """
-    if orders is None:
-        return None
-    try:
-        vals = tuple(orders)
-    except TypeError:
-        raise CompareError(
-            f"arx_orders must be (na, nb_e, nb_x, nk_e, nk_x) or None; got {orders!r}"
-        ) from None
-    ok = len(vals) == 5 and all(
-        isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in vals
-    )
-    mins = (0, 1, 1, 0, 0)
-    if not ok or any(v < m for v, m in zip(vals, mins, strict=True)):
-        raise CompareError(
-            "arx_orders must be 5 integers (na >= 0, nb_e >= 1, nb_x >= 1, nk_e >= 0, "
-            f"nk_x >= 0); got {orders!r}"
-        )
-    return ArxOrders(*(int(v) for v in vals))
-
-
-def check_rate(rate: Any) -> float | None:
-    """``rate`` as a positive float [Hz], or ``None`` (keep the recorded rate).
-
-    Parameters
-    ----------
-    rate : float or None
-        Sample rate of the ARX identification [Hz].
-
-    Raises
-    ------
-    CompareError
-        For a non-number, a non-finite or a non-positive rate.
-    """
-    if rate is None:
-        return None
-    if isinstance(rate, bool) or not isinstance(rate, (int, float, np.integer, np.floating)):
-        raise CompareError(f"arx_rate must be a sample rate [Hz] or None; got {rate!r}")
-    if not math.isfinite(rate) or rate <= 0:
-        raise CompareError(f"arx_rate must be a positive sample rate [Hz] or None; got {rate}")
-    return float(rate)
+    r = load_recipe(recipe)
+    if not r.average:
+        r = r.replace(average=True, name=f"{r.name}+average")
+    return r
 
 
 def check_Kc(Kc: Any) -> float:
@@ -183,8 +154,38 @@ def _check_same_forcing(episode: Episode) -> bool:
 
 
 def _dense_grid(low: float, dt_arx: float) -> NDArray[np.float64]:
-    """The dense grid [rad/s]: from below the lowest input frequency to 0.99 of Nyquist."""
+    """Compare's dense grid [rad/s]: from below the lowest input frequency to 0.99 of the
+    ARX model's Nyquist frequency ``pi / dt_arx``, :data:`DENSE_POINTS` log-spaced points."""
     return np.geomspace(min(0.1, 0.5 * low), 0.99 * np.pi / dt_arx, DENSE_POINTS)
+
+
+def _dense_estimate(arx: ArxResult, low: float) -> FrequencyResponseEstimate:
+    """The ARX model on a dense grid (step 4 and the Bode plot).
+
+    The recipe's own dense estimate where it asks for one (``frequencies="dense"``,
+    :attr:`ArxResult.dense`); else the same model's FRFs, Eqs. (13)-(14), and their std,
+    Eqs. (16)-(17), on :func:`_dense_grid`: no second fit, the model of the estimate at the
+    input frequencies.
+    """
+    if arx.dense is not None:
+        return arx.dense
+    model = arx.model
+    w = _dense_grid(low, arx.episode.dt)
+
+    def one(a: Any) -> NDArray[Any]:
+        # The averaged runs are one run; a batch model of one run answers (1, nw).
+        return np.asarray(a).reshape(-1, w.size)[0]
+
+    Hpe, Hpx = model.frf(w)
+    std = {k: one(v) for k, v in model.frf_std(w).items()}
+    settings = {
+        **arx.estimate.settings,
+        "grid_of_frequencies": f"dense: {DENSE_POINTS} log-spaced points up to 0.99 of the "
+        "Nyquist frequency (mlid.compare, the model of the estimate at the input frequencies)",
+    }
+    return FrequencyResponseEstimate(
+        omega=w, Hpe=one(Hpe), Hpx=one(Hpx), method="arx", settings=settings, **std
+    )
 
 
 def _fit_warnings(steps: _Steps, fit: PilotModelFit) -> None:
@@ -286,37 +287,64 @@ def _agreement(
     return out
 
 
-def _arx_estimates(
-    steps: _Steps,
-    episode: Episode,
-    w_in: NDArray[np.float64] | None,
-    orders: ArxOrders | None,
-    rate: float | None,
-) -> tuple[FrequencyResponseEstimate | None, FrequencyResponseEstimate | None]:
-    """Step 2, ARX: the model on the dense grid and, same structure, at the input frequencies."""
+def _identify(
+    steps: _Steps, episode: Episode, recipe: IdentificationSettings
+) -> tuple[FrequencyResponseEstimate | None, ArxResult | None, NDArray[np.float64] | None]:
+    """Step 2: FC and ARX by :func:`identification.pipeline.identify` with ``recipe``.
 
-    def arx_at(omega: NDArray[np.float64] | None, o: Any) -> FrequencyResponseEstimate:
-        return arx_identify(episode, average=True, orders=o, resample_to=rate, omega=omega)
+    One call for both methods; if it raises a project error, each method is tried alone
+    (``recipe.replace(methods=(m,))``, recorded in that estimate's settings) so that one
+    method's failure costs that method only, and the failure is named by it.
 
-    dt_arx = 1.0 / rate if rate is not None else episode.dt
-    wd = _dense_grid(float(w_in.min()) if w_in is not None else 0.1, dt_arx)
-    arx_dense = steps("arx", lambda: arx_at(wd, orders))
-    if arx_dense is None:
-        return None, None
-    # The same structure at the input frequencies (no second order search).
-    found = tuple(int(arx_dense.settings["orders"][k]) for k in ArxOrders._fields)
-    arx = steps("arx", lambda: arx_at(w_in, found))
-    # A diverged simulation has VAF -inf, or null once the settings are JSON-cleaned.
-    if (
-        "vaf_percent" in arx_dense.settings
-        and to_jsonable(arx_dense.settings["vaf_percent"]) is None
-    ):
-        steps.warn(
-            "arx: the VAF of the ARX model is not finite: its simulated output diverges "
-            "(A(q) has roots outside the unit circle); the FRFs are still those of Eqs. "
-            "(13)-(14)"
-        )
-    return arx_dense, arx
+    Returns
+    -------
+    fc, arx, omega
+        The estimates that exist and the input frequencies [rad/s] they answer at.
+    """
+    failed: dict[str, str] = {}
+
+    def attempt(r: IdentificationSettings) -> Any:
+        try:
+            return identify(episode, r)
+        except MlidError as exc:
+            failed[r.methods[0] if len(r.methods) == 1 else "identify"] = str(exc)
+            return None
+
+    whole = steps("identify", lambda: attempt(recipe))
+    if whole is not None:
+        return whole.fc, whole.arx, whole.omega
+    if len(recipe.methods) == 1:
+        steps.failures.update(failed)
+        return None, None, None
+    fc = arx = omega = None
+    for m in recipe.methods:
+        one = steps(m, lambda m=m: attempt(recipe.replace(methods=(m,))))
+        if one is not None:
+            omega = one.omega
+            fc, arx = (one.fc, arx) if m == "fc" else (fc, one.arx)
+    alone = [failed[m] for m in recipe.methods if m in failed]
+    if len(alone) == len(recipe.methods) and len(set(alone)) == 1:
+        steps.failures["identify"] = alone[0]  # one cause (the data), said once
+    else:
+        steps.failures.update({m: failed[m] for m in recipe.methods if m in failed})
+    return fc, arx, omega
+
+
+def _unstable(steps: _Steps, arx: ArxResult, recipe: IdentificationSettings) -> bool:
+    """Record an unstable ARX model (flag ``"unstable"``, NaN estimates) as the ARX step's
+    failure; ``True`` if it is."""
+    if bool(np.all(arx.stable)):
+        return False
+    orders = arx.estimate.settings.get("orders")
+    if isinstance(orders, dict):  # an ArxOrders record, by name
+        orders = tuple(orders.values())
+    steps.failures["arx"] = (
+        "the ARX model is unstable (flag 'unstable': A(q) has roots outside the unit circle; "
+        f"orders {tuple(orders) if orders is not None else 'n/a'} at "
+        f"{arx.estimate.settings.get('rate_hz'):g} Hz, recipe stability "
+        f"{recipe.stability!r}): no ARX estimate, no fit"
+    )
+    return True
 
 
 def identify_pilot(
@@ -324,10 +352,8 @@ def identify_pilot(
     label: str,
     *,
     source: str = "in-memory",
-    arx_orders: Sequence[int] | None = RECOMMENDED_ORDERS,
-    arx_rate: float | None = RECOMMENDED_RATE,
+    recipe: IdentificationSettings | str | None = None,
     Kc: float = KC_DEFAULT,
-    fit_settings: FitSettings | None = None,
 ) -> PilotIdentification:
     """Steps 1-6 of :mod:`mlid.compare` for one pilot.
 
@@ -339,45 +365,55 @@ def identify_pilot(
         Name in tables and legends.
     source : str
         Where the runs came from (a file name), for the record.
-    arx_orders, arx_rate, Kc, fit_settings
-        As for :func:`~mlid.compare.compare_pilots` (ARX orders and delays [samples], ARX
-        rate [Hz], ``Hc = Kc / s^2`` [rad/s^2 per control unit], fit bounds); checked here.
+    recipe : IdentificationSettings, str or None
+        The identification recipe (:func:`compare_recipe`: averaged); the default recipe
+        when left out. Its ``fit`` settings are the pilot-model fit's.
+    Kc : float
+        Gain of ``Hc = Kc / s^2`` for the crossovers [rad/s^2 per control unit].
 
     Returns
     -------
     PilotIdentification
-        ``failures`` names the steps stopped by a project error, with its message.
+        ``failures`` names the steps stopped by a project error (or an unstable ARX model),
+        with its message.
 
     Raises
     ------
     CompareError
-        For bad ``arx_orders``, ``arx_rate`` or ``Kc``.
+        For a bad ``Kc``.
+    RecipeError
+        For an unknown recipe or a bad recipe file.
     """
-    orders, rate, Kc = check_orders(arx_orders), check_rate(arx_rate), check_Kc(Kc)
+    recipe, Kc = compare_recipe(recipe), check_Kc(Kc)
     steps = _Steps()
     fc: FrequencyResponseEstimate | None = None
+    arx_result: ArxResult | None = None
     arx: FrequencyResponseEstimate | None = None
     arx_dense: FrequencyResponseEstimate | None = None
     fit: PilotModelFit | None = None
-    same = steps("average", lambda: _check_same_forcing(episode))
-    if same is not None:
-        fc = steps("fc", lambda: fc_identify(episode, average=True, Kc=Kc))
-    w_in = fc.omega if fc is not None else input_omega(episode.average())
-    if same is not None:
-        arx_dense, arx = _arx_estimates(steps, episode, w_in, orders, rate)
-    if arx is not None:
+    w_in: NDArray[np.float64] | None = None
+    if steps("average", lambda: _check_same_forcing(episode)) is not None:
+        fc, arx_result, w_in = _identify(steps, episode, recipe)
+    usable = arx_result is not None and not _unstable(steps, arx_result, recipe)
+    if arx_result is not None:
+        arx = arx_result.estimate
+    if usable and arx is not None and w_in is not None:
+        arx_dense = _dense_estimate(arx_result, float(w_in.min()))
+        if to_jsonable(arx.settings.get("vaf_percent")) is None:
+            steps.warn("arx: the VAF of the ARX model is not finite: its simulated output diverges")
         a = arx
         fit = steps(
             "fit",
             lambda: fit_pilot_model(
-                a.omega, a.Hpe, a.Hpx, a.std_mag_Hpe, a.std_mag_Hpx, settings=fit_settings
+                a.omega, a.Hpe, a.Hpx, a.std_mag_Hpe, a.std_mag_Hpx, settings=recipe.fit
             ),
         )
     if fit is not None:
         _fit_warnings(steps, fit)
     cross = _all_crossovers(steps, {"arx": arx_dense, "fc": fc}, fit, Kc)
     extrapolated = _extrapolated(steps, cross, w_in)
-    hpx_z, hpx_nonzero = _hpx_significance(fc, arx)
+    arx_ok = arx if usable else None
+    hpx_z, hpx_nonzero = _hpx_significance(fc, arx_ok)
     return PilotIdentification(
         label=label,
         source=source,
@@ -392,7 +428,7 @@ def identify_pilot(
         extrapolated=extrapolated,
         hpx_z=hpx_z,
         hpx_nonzero=hpx_nonzero,
-        agreement=_agreement(fc, arx),
+        agreement=_agreement(fc, arx_ok),
         failures=steps.failures,
         warnings=tuple(steps.warnings),
         Kc=Kc,

@@ -18,6 +18,7 @@ from identification.fit import FitSettings, PilotModelFit
 from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import to_jsonable
 from identification.metrics import Crossover
+from identification.orders import ArxOrders
 from identification.pilot_model import FIT_PARAMETER_NAMES, KC_DEFAULT
 
 __all__ = [
@@ -86,11 +87,16 @@ class PilotIdentification:
     fc : FrequencyResponseEstimate or None
         FC estimate at the input frequencies (``None`` if it failed).
     arx : FrequencyResponseEstimate or None
-        ARX estimate at the input frequencies (FC's, else the episode's forcing functions').
+        ARX estimate at the input frequencies (FC's), exactly
+        ``identify(episode, recipe).arx.estimate``; NaN with flag ``"unstable"`` for an
+        unstable model (:attr:`arx_stable`).
     arx_dense : FrequencyResponseEstimate or None
-        The same ARX model on a dense log grid up to 0.99 of its Nyquist frequency [rad/s].
+        The same ARX model on a dense grid [rad/s]: the recipe's (``frequencies="dense"``)
+        or compare's own (``DENSE_POINTS`` log-spaced up to 0.99 of its Nyquist frequency);
+        ``None`` for an unstable model.
     fit : PilotModelFit or None
-        Pilot model fitted to :attr:`arx` (parameters with the CRLB std).
+        Pilot model fitted to :attr:`arx` (parameters with the CRLB std) with the recipe's
+        fit settings.
     crossovers : dict
         ``{"arx" | "fit" | "fc": {"Hpe": Crossover, "Hpx": Crossover}}`` of ``H Hc``:
         crossover [rad/s] and phase margin [deg], ``nan`` where there is none.
@@ -152,9 +158,32 @@ class PilotIdentification:
         return "; ".join(f"{k}: {v}" for k, v in self.failures.items())
 
     @property
-    def vaf_arx(self) -> float | None:
-        """VAF of the ARX model's simulated output, Eq. (A3) [%] (``None`` if not finite)."""
+    def arx_stable(self) -> bool | None:
+        """Whether the ARX model is stable (``False``: flag ``"unstable"``, its estimates are
+        NaN and nothing is derived from them); ``None`` without an ARX estimate."""
         if self.arx is None:
+            return None
+        return not bool(np.any(self.arx.flags.get("unstable", False)))
+
+    @property
+    def arx_rate_hz(self) -> float | None:
+        """The ARX working rate [Hz] the recipe chose for this pilot (``None`` without ARX)."""
+        return None if self.arx is None else to_jsonable(self.arx.settings.get("rate_hz"))
+
+    @property
+    def arx_orders(self) -> tuple[int, ...] | None:
+        """The ARX orders and delays ``(na, nb_e, nb_x, nk_e, nk_x)`` [samples at
+        :attr:`arx_rate_hz`] (``None`` without ARX)."""
+        orders = None if self.arx is None else self.arx.settings.get("orders")
+        if isinstance(orders, dict):  # an ArxOrders record, by name
+            orders = [orders[k] for k in ArxOrders._fields]
+        return None if orders is None else tuple(int(v) for v in orders)
+
+    @property
+    def vaf_arx(self) -> float | None:
+        """VAF of the ARX model's simulated output, Eq. (A3) [%] (``None`` if not finite or
+        the model is unstable)."""
+        if self.arx is None or not self.arx_stable:
             return None
         return to_jsonable(self.arx.settings.get("vaf_percent"))
 
@@ -179,6 +208,9 @@ class PilotIdentification:
             "runs": self.n_runs,
             "rms_e_rad": self.rms_e,
             "rms_u": self.rms_u,
+            "arx_stable": self.arx_stable,
+            "arx_rate_hz": self.arx_rate_hz,
+            "arx_orders": None if self.arx_orders is None else list(self.arx_orders),
             "vaf_arx_percent": self.vaf_arx,
             "vaf_fit_Hpe_percent": None if fit is None else fit.vaf_Hpe,
             "vaf_fit_Hpx_percent": None if fit is None else fit.vaf_Hpx,
@@ -223,6 +255,7 @@ class PilotIdentification:
             "fc": estimate(self.fc),
             "arx": estimate(self.arx),
             "arx_dense": estimate(self.arx_dense),
+            "arx_stable": self.arx_stable,
             "vaf_arx_percent": self.vaf_arx,
             "fit": fit,
             "crossover": {

@@ -1,8 +1,11 @@
 """compare_pilots and ``mlid compare``: the pilot model against the shipped RL agent.
 
 Known answers: the Table 1 pilot's analytic open loops (``crossover_of`` on the pilot model's
-FRF) and the shipped agent's policy linearised at zero. Figures the comparison produced once
-are pinned in ``tests/regression/test_compare_regression.py``, not here.
+FRF), the shipped agent's policy linearised at zero, the recipe's own pipeline
+(``identify(episode, recipe)``: the same arrays, by construction of "one recipe"), the roots of
+the ARX model's ``A(q)`` (unstable means a root outside the unit circle) and the rate rule
+written out in the test. Figures the comparison produced once are pinned in
+``tests/regression/test_compare_regression.py``, not here.
 """
 
 from __future__ import annotations
@@ -21,15 +24,20 @@ from agents.simulation import simulate_pilot_model
 from identification import Episode, PilotModelParameters, crossover_of, hc_frf
 from identification.errors import InputError, MlidError
 from identification.fit import FitSettings
+from identification.pipeline import identify
+from identification.recipe import IdentificationSettings, RecipeError, load_recipe
 from mlid.cli.common import CliError
 from mlid.cli.compare import add_compare_arguments, run_compare
 from mlid.compare import (
+    DENSE_POINTS,
     FILES,
     CompareError,
     ForcingMismatchError,
     PilotComparison,
     compare_pilots,
+    compare_recipe,
 )
+from tests.lab_trials import lab_trials
 
 TRUE = PilotModelParameters()
 
@@ -78,23 +86,26 @@ def test_pilot_model_crossover_and_agreement(comparison: PilotComparison) -> Non
     # The known answer: Table 1's pilot model, continuous, in the loop with Hc = Kc / s^2.
     true_e = crossover_of(lambda w: TRUE.Hpe(w) * hc_frf(w))
     true_x = crossover_of(lambda w: TRUE.Hpx(w) * hc_frf(w))
-    # Tolerances from 30 seeds of this set-up (20 runs averaged, r = 0.1, ARX (8,8,8,3,2) at
-    # 10 Hz): the ARX estimate on the dense grid gave 2.055 +- 0.081 rad/s (std) and
-    # 37.5 +- 2.3 deg, the fitted model 2.066 +- 0.030 rad/s and 36.2 +- 1.0 deg; each bound
-    # is about |bias| + 3 std of that spread.
+    # Tolerances from 30 seeds of this set-up (20 runs averaged, r = 0.1, the default recipe:
+    # 10 Hz by the rate rule, structure by FPE, stable only): the ARX estimate on the dense
+    # grid gave 2.041 +- 0.088 rad/s (std) and 37.8 +- 2.9 deg, the fitted model
+    # 2.068 +- 0.020 rad/s and 35.4 +- 1.2 deg; each bound is about |bias| + 3 std of that
+    # spread (truth 2.069 rad/s, 36.6 deg).
     arx, fit = pm.crossovers["arx"]["Hpe"], pm.crossovers["fit"]["Hpe"]
-    assert_allclose(arx.omega_c, true_e.omega_c, atol=0.25)
-    assert_allclose(arx.phase_margin_deg, true_e.phase_margin_deg, atol=8.0)
+    assert_allclose(arx.omega_c, true_e.omega_c, atol=0.3)
+    assert_allclose(arx.phase_margin_deg, true_e.phase_margin_deg, atol=10.0)
     assert_allclose(fit.omega_c, true_e.omega_c, atol=0.1)
-    assert_allclose(fit.phase_margin_deg, true_e.phase_margin_deg, atol=3.5)
-    # Hpx Hc: the fitted model gave 1.055 +- 0.023 rad/s over the 30 seeds (|bias| + 3 std).
+    assert_allclose(fit.phase_margin_deg, true_e.phase_margin_deg, atol=5.0)
+    # Hpx Hc: the fitted model gave 1.062 +- 0.022 rad/s over the 30 seeds (|bias| + 3 std).
     assert_allclose(pm.crossovers["fit"]["Hpx"].omega_c, true_x.omega_c, atol=0.08)
     # True crossovers lie inside the input band (0.38-16.3 rad/s, Table 2): not extrapolated.
     assert not any(pm.extrapolated["arx"].values())
     # Two unbiased estimates with Gaussian errors would agree within 2 combined std at about
-    # 95 % of the frequencies; FC's interpolation bias lowers that (71-100 % over the 30
-    # seeds, mean 85 % for Hpe, 84 % for Hpx): 60 % lies below the lowest seen.
-    assert pm.agreement["Hpe"] >= 0.6 and pm.agreement["Hpx"] >= 0.6
+    # 95 % of the frequencies; FC's interpolation bias lowers that: 42-96 % over the 30
+    # seeds (mean 73 % for Hpe, 69 % for Hpx) with the default recipe's circular FC
+    # variance (with the paper's reading of Eqs. 5, 7, about twice as large, seeds 0-5 gave
+    # 79-92 %). 40 % lies below the lowest seen.
+    assert pm.agreement["Hpe"] >= 0.4 and pm.agreement["Hpx"] >= 0.4
     assert pm.hpx_nonzero is True  # Table 1: Km = 0.27, the motion loop is there
     # By construction: 20 runs recorded, Table 2's 12 + 12 input frequencies.
     assert pm.n_runs == 20 and pm.arx is not None and pm.arx.omega.size == 24
@@ -105,9 +116,9 @@ def test_pilot_model_crossover_and_agreement(comparison: PilotComparison) -> Non
 def test_shipped_agent(comparison: PilotComparison, agent: Agent, agent_runs: Episode) -> None:
     """The shipped agent against its own policy, linearised at zero (noise-free runs)."""
     ag = comparison["agent"]
-    assert ag.failures == {} and ag.status == "warning"
+    assert ag.status == "failed" and "unstable" in ag.failures["arx"]
     assert agent_runs.metadata["settings"]["motion_cues"] is True
-    assert ag.hpx_nonzero is True  # it observes roll rate and acceleration and uses them
+    assert ag.hpx_nonzero is True  # it observes roll rate and acceleration and uses them (FC)
     g, dt = _linearised_agent(agent)
     w = ag.fc.omega
     jw = 1j * w
@@ -118,19 +129,20 @@ def test_shipped_agent(comparison: PilotComparison, agent: Agent, agent_runs: Ep
     # 41 % the default interpolation costs at most (README).
     assert_allclose(np.abs(ag.fc.Hpe), np.abs(lin_pe), rtol=0.1)
     assert_allclose(np.abs(ag.fc.Hpx), np.abs(lin_px), rtol=0.4)
-    # The linearised PD law crosses beyond the 10 Hz ARX model's Nyquist frequency: every
-    # estimate's crossover is extrapolated, and the FC points do not cross at all.
+    # The linearised PD law crosses far above the input band, and the FC points do not
+    # cross at all.
     lin = crossover_of(lambda w: (g[0] + g[1] * 1j * w) * hc_frf(w), (1.0, 1000.0))
     assert lin.omega_c > np.pi * 10.0
     assert np.abs(ag.fc.Hpe[-1] * hc_frf(w[-1])) > 5  # no crossing among the input frequencies
     assert np.isnan(ag.crossovers["fc"]["Hpe"].omega_c)
-    assert ag.extrapolated["arx"]["Hpe"] and ag.extrapolated["fit"]["Hpe"]
-    # Its gain lies above the fit's box for Kv: the fit must end on that bound.
-    assert g[0] > FitSettings().bounds["Kv"][1]
-    assert any("parameters on their bounds" in w_ and "Kv upper" in w_ for w_ in ag.warnings)
-    # Noise-free, both methods' std are far below their biases: the bands cannot overlap at
-    # most frequencies.
-    assert ag.agreement["Hpe"] < 0.5
+    # Noise-free runs of a very high-gain law: no structure of the default recipe's grid
+    # gives a stable ARX model (the search rejects every candidate it tries), so the
+    # comparison says "unstable" and derives nothing from it. Known answer: the model
+    # identify() fits has a root of A(q) outside the unit circle.
+    model = identify(agent_runs, compare_recipe(None)).arx.model
+    assert np.max(np.abs(np.roots(np.reshape(model.A, -1)))) > 1
+    assert ag.arx_stable is False and set(ag.failures) == {"arx"}
+    assert ag.fit is None and "arx" not in ag.crossovers and ag.agreement["Hpe"] is None
 
 
 # --------------------------------------------------------------- failures recorded
@@ -149,6 +161,9 @@ def test_a_pilot_that_cannot_be_identified_is_marked_failed(pilot_runs: Episode)
     assert bad.fc is None and bad.arx is None and bad.fit is None
     # The failed pilot does not stop the next. No motion feedback: Hpx = 0, so |Hpx| > 2 std
     # at fewer than half of the frequencies (seeds 0-14: at most 42 % in FC and ARX alike).
+    # With the default recipe, seeds 0-14: FC 33-62 %, ARX 0-100 %; both above half at seeds
+    # 2, 8, 12, 13 (a false "non-zero" there: ARX's errors are correlated over frequency),
+    # not at seed 0.
     assert nm.failures == {} and nm.hpx_nonzero is False
     assert np.isnan(nm.crossovers["fit"]["Hpx"].omega_c)  # fitted Km ~ 0: |Hpx Hc| < 1
     rows = result.table()
@@ -159,25 +174,140 @@ def test_a_pilot_that_cannot_be_identified_is_marked_failed(pilot_runs: Episode)
     assert f"- **mixed**: status: failed, reason: {bad.reason}" in result.to_markdown()
 
 
-@pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
-def test_only_project_errors_mark_a_pilot_failed(agent_runs: Episode, monkeypatch) -> None:
-    import mlid.compare.identify as identify
+def test_only_project_errors_mark_a_pilot_failed(pilot_runs: Episode, monkeypatch) -> None:
+    """One method's project error costs that method only; any other exception propagates."""
+    import mlid.compare.identify as steps
 
-    def project_error(*args, **kwargs):
-        raise InputError("FC cannot be formed\nhere")
+    real = steps.identify
 
-    monkeypatch.setattr(identify, "fc_identify", project_error)
-    monkeypatch.setattr(identify, "fit_pilot_model", project_error)  # keeps the test short
-    p = compare_pilots([agent_runs], ["agent"]).pilots[0]
+    def fc_fails(episode, recipe=None, **kw):
+        if "fc" in recipe.methods:
+            raise InputError("FC cannot be formed\nhere")
+        return real(episode, recipe, **kw)
+
+    monkeypatch.setattr(steps, "identify", fc_fails)
+
+    def no_fit(*args, **kwargs):
+        raise InputError("no fit here")
+
+    monkeypatch.setattr(steps, "fit_pilot_model", no_fit)  # keeps the test short
+    p = compare_pilots([pilot_runs], ["pm"]).pilots[0]
     assert p.status == "failed" and p.fc is None and p.arx is not None
-    assert p.failures["fc"] == "FC cannot be formed\nhere"
+    assert p.failures["fc"] == "FC cannot be formed\nhere" and "arx" not in p.failures
+    # The ARX estimate tried alone is the one identify gives with ARX alone.
+    alone = real(pilot_runs, compare_recipe(None).replace(methods=("arx",)))
+    np.testing.assert_array_equal(p.arx.Hpe, alone.arx.estimate.Hpe)
 
     def bug(*args, **kwargs):
         raise ValueError("boom")
 
-    monkeypatch.setattr(identify, "fc_identify", bug)
+    monkeypatch.setattr(steps, "identify", bug)
     with pytest.raises(ValueError, match="boom"):
-        compare_pilots([agent_runs], ["agent"])
+        compare_pilots([pilot_runs], ["pm"])
+
+
+# ------------------------------------------------------------------------ the recipe
+def test_compare_reports_the_numbers_of_identify(pilot_runs: Episode, tmp_path: Path) -> None:
+    """One recipe, the same numbers: compare's FC and ARX are identify()'s, array for array."""
+    recipe = IdentificationSettings.default().replace(average=True)
+    result = compare_pilots([pilot_runs], ["pm"], recipe=recipe)
+    p = result.pilots[0]
+    ref = identify(pilot_runs, recipe)
+    for name in ("omega", "Hpe", "Hpx", "std_mag_Hpe", "std_mag_Hpx"):
+        np.testing.assert_array_equal(getattr(p.arx, name), getattr(ref.arx.estimate, name))
+        np.testing.assert_array_equal(getattr(p.fc, name), getattr(ref.fc, name))
+    np.testing.assert_array_equal(p.fc.omega, p.arx.omega)  # both at the input frequencies
+    assert p.arx.settings["recipe_key"] == recipe.key() == result.settings["recipe_key"]
+    assert result.settings["recipe"] == recipe.to_dict() and result.recipe == recipe
+    # Recorded in compare.json, which reads back as the same recipe.
+    result.save(tmp_path)
+    d = json.loads((tmp_path / "compare.json").read_text())
+    assert d["recipe_key"] == recipe.key() and d["settings"]["recipe"] == recipe.to_dict()
+    assert load_recipe(str(tmp_path / "compare.json")).key() == recipe.key()
+    assert f"`{recipe.name}` (key `{recipe.key()[:12]}`" in result.to_markdown()
+    # The rate rule on these records (100 Hz, 81.92 s, inputs up to 16.3 rad/s): the lowest
+    # integer decimation d with Nyquist 50/d Hz >= 1.9 x 16.3 / (2 pi) and >= 800 samples.
+    band_hz = float(p.arx.omega.max()) / (2 * np.pi)
+    d = max(
+        k for k in range(1, 101) if 50.0 / k >= 1.9 * band_hz and pilot_runs.n_samples / k >= 800
+    )
+    assert p.arx_rate_hz == pytest.approx(100.0 / d) and p.arx_rate_hz == 10.0
+
+
+def test_a_recipe_that_does_not_average_is_averaged() -> None:
+    r = compare_recipe(None)
+    assert r.average and r.name == "default+average"
+    assert r.replace(average=False, name="default") == IdentificationSettings.default()
+    given = IdentificationSettings.paper().replace(average=True)
+    assert compare_recipe(given) is given
+    assert compare_recipe("paper").arx_rate == 10.0
+    with pytest.raises(RecipeError, match="expected one of"):
+        compare_recipe("fast")
+
+
+def test_dense_grid_is_the_same_model(pilot_runs: Episode) -> None:
+    """Compare's dense curve is the model of the estimate at the input frequencies; with
+    ``frequencies="dense"`` it is the recipe's own dense estimate."""
+    p = compare_pilots([pilot_runs], ["pm"]).pilots[0]
+    ref = identify(pilot_runs, compare_recipe(None)).arx
+    w = p.arx_dense.omega
+    assert w.size == DENSE_POINTS
+    assert_allclose(w[-1], 0.99 * np.pi / ref.episode.dt, rtol=1e-12)  # rounding of geomspace
+    Hpe, Hpx = ref.model.frf(w)
+    np.testing.assert_array_equal(p.arx_dense.Hpe, np.reshape(Hpe, -1))
+    np.testing.assert_array_equal(p.arx_dense.Hpx, np.reshape(Hpx, -1))
+    dense = compare_recipe(None).replace(frequencies="dense")
+    q = compare_pilots([pilot_runs], ["pm"], recipe=dense).pilots[0]
+    ref_d = identify(pilot_runs, dense).arx.dense
+    np.testing.assert_array_equal(q.arx_dense.omega, ref_d.omega)
+    np.testing.assert_array_equal(q.arx_dense.Hpe, ref_d.Hpe)
+    np.testing.assert_array_equal(q.arx.Hpe, p.arx.Hpe)  # the same estimate at the inputs
+
+
+@pytest.mark.filterwarnings("ignore")  # the lab trials' fits may warn about their bounds
+def test_unstable_arx_shows_as_unstable_not_as_numbers(tmp_path: Path) -> None:
+    """The paper's recipe (10 Hz, scipy's filter, any stability) on 60 Hz lab trials gives
+    unstable ARX models (issue 9); the default recipe gives stable ones at 20 Hz."""
+    trials = lab_trials(4, plant="integrator", seed=0).episode
+    paper = IdentificationSettings.paper().replace(window="last-periods", average=True)
+    result = compare_pilots([trials, trials], ["paper", "default"], recipe=paper)
+    p = result.pilots[0]
+    # Known answer: the model identify() fits has a root of A(q) outside the unit circle.
+    model = identify(trials, paper).arx.model
+    assert np.max(np.abs(np.roots(np.reshape(model.A, -1)))) > 1
+    assert p.arx_stable is False and p.status == "failed" and "unstable" in p.failures["arx"]
+    assert bool(np.all(p.arx.flags["unstable"])) and np.all(np.isnan(p.arx.Hpe))
+    assert p.fit is None and p.arx_dense is None and "arx" not in p.crossovers
+    assert p.agreement == {"Hpe": None, "Hpx": None} and "arx" not in p.hpx_z
+    row = result.table()[0]
+    assert row["arx_stable"] is False and row["vaf_arx_percent"] is None and row["Kv"] is None
+    md = result.to_markdown()
+    assert "| ARX model stable | no | no |" in md
+    assert "| VAF of the ARX model, Eq. (A3) [%] | unstable (ARX) |" in md
+    assert "| Kv [-] | unstable (ARX) |" in md
+    d = json.loads(json.dumps(result.to_json_dict(), allow_nan=False))
+    assert d["pilots"][0]["arx_stable"] is False and set(d["pilots"][0]["arx"]["Hpe"]["re"]) == {
+        None
+    }
+    fig = result.bode()
+    assert "ARX unstable for paper, default" in fig.get_suptitle()
+    # The default recipe on the same trials: 20 Hz (the rate rule: 60 Hz / 3, 800 samples in
+    # the 40 s window), a stable model, FC and ARX at the same frequencies.
+    window = IdentificationSettings.default().replace(window="last-periods")
+    q = compare_pilots([trials], ["default"], recipe=window).pilots[0]
+    assert q.arx_stable is True and q.arx_rate_hz == 20.0 and q.failures == {}
+    np.testing.assert_array_equal(q.fc.omega, q.arx.omega)
+
+
+def test_removed_keywords_name_the_recipe_field(pilot_runs: Episode) -> None:
+    with pytest.raises(CompareError, match=r"use recipe=.*replace\(arx_orders=\.\.\.\)"):
+        compare_pilots([pilot_runs], arx_orders=(8, 8, 8, 3, 2))
+    with pytest.raises(CompareError, match=r"replace\(arx_rate=\.\.\.\)"):
+        compare_pilots([pilot_runs], arx_rate=10.0)
+    with pytest.raises(CompareError, match=r"replace\(fit=\.\.\.\)"):
+        compare_pilots([pilot_runs], fit_settings=FitSettings())
+    with pytest.raises(TypeError, match="unexpected keyword argument 'rate'"):
+        compare_pilots([pilot_runs], rate=10.0)
 
 
 @pytest.mark.slow  # flies the shipped agent (about 20 s): make test-slow
@@ -186,8 +316,8 @@ def test_outputs(comparison: PilotComparison, tmp_path: Path) -> None:
     assert [r["pilot"] for r in rows] == ["pilot model", "agent"]
     assert {"rms_e_rad", "Kv", "Kv_std", "Hpe_crossover_arx_rad_s", "agreement_Hpx"} <= set(rows[0])
     md = comparison.to_markdown()
-    assert "| quantity | pilot model | agent |" in md and "(extrapolated)" in md
-    assert "| status | ok | warning |" in md
+    assert "| quantity | pilot model | agent |" in md and "unstable (ARX)" in md
+    assert "| status | ok | failed |" in md and "| ARX model stable | yes | no |" in md
     d = json.loads(json.dumps(comparison.to_json_dict(), allow_nan=False))
     assert d["pilots"][1]["crossover"]["fc"]["Hpe"]["crossover_rad_s"] is None  # no crossing
     assert len(d["pilots"][0]["arx"]["omega"]) == 24
@@ -195,7 +325,8 @@ def test_outputs(comparison: PilotComparison, tmp_path: Path) -> None:
     assert (tmp_path / "bode.png").read_bytes()[:4] == b"\x89PNG"
     assert len(fig.axes) == 4  # |Hpe|, |Hpx|, phase Hpe, phase Hpx
     labels = {text.get_text() for text in fig.axes[0].get_legend().get_texts()}
-    assert labels == {"pilot model", "agent"}
+    assert labels == {"pilot model"}  # the agent's ARX model is unstable: not drawn
+    assert "ARX unstable for agent" in fig.get_suptitle()
 
 
 # ---------------------------------------------------------------------- command line
@@ -222,9 +353,10 @@ def test_mlid_compare_writes_three_files(
     # The .npz round trip is exact: the files give the figures of the episodes in memory.
     assert d["table"][0]["Kv"] == comparison.table()[0]["Kv"]
     assert (
-        d["table"][1]["Hpe_crossover_arx_rad_s"]
-        == (comparison.table()[1]["Hpe_crossover_arx_rad_s"])
+        d["table"][0]["Hpe_crossover_arx_rad_s"]
+        == (comparison.table()[0]["Hpe_crossover_arx_rad_s"])
     )
+    assert d["table"][1]["arx_stable"] is False
     assert run_compare(_args([b], out)) == 0  # default label: the file stem
     assert json.loads((out / "compare.json").read_text())["pilots"][0]["label"] == "agent"
 
@@ -271,10 +403,8 @@ def test_bad_input_is_refused(pilot_runs: Episode, tmp_path: Path) -> None:
         compare_pilots([tmp_path / "missing.npz"])
     with pytest.raises(TypeError, match=r"episodes\[0\] must be an Episode or a path"):
         compare_pilots([42])  # type: ignore[list-item]
-    with pytest.raises(CompareError, match="arx_orders must be 5 integers"):
-        compare_pilots([ep], arx_orders=(8, 8))
-    with pytest.raises(CompareError, match="arx_rate must be a positive sample rate"):
-        compare_pilots([ep], arx_rate=-1.0)
+    with pytest.raises(RecipeError, match="does not exist"):
+        compare_pilots([ep], recipe=str(tmp_path / "none.json"))
     with pytest.raises(CompareError, match="Kc must be a positive number"):
         compare_pilots([ep], Kc=float("nan"))
     assert issubclass(ForcingMismatchError, CompareError) and issubclass(CompareError, MlidError)
@@ -287,10 +417,10 @@ def test_bad_input_is_refused(pilot_runs: Episode, tmp_path: Path) -> None:
         ({"files": ["nope.npz"]}, r"no episode file at 'nope\.npz'"),
         ({"labels": "a,b"}, r"--labels gives 2 label\(s\) for 1 file\(s\)"),
         ({"files": ["a.npz", "a.npz"], "labels": "x,x"}, "--labels must be unique"),
-        ({"arx_orders": "8,8"}, "--arx-orders expects 5 integers"),
-        ({"arx_orders": "8,0,8,3,2"}, "NBE >= 1"),
-        ({"arx_rate": "fast"}, "--arx-rate expects a rate"),
-        ({"arx_rate": "-3"}, "--arx-rate must be a positive rate"),
+        ({"arx_orders": "8,8,8,3,2"}, r"--arx-orders was removed.*\"arx_orders\".*--recipe"),
+        ({"arx_rate": "10"}, r"--arx-rate was removed.*\"arx_rate\" in a recipe \.json"),
+        ({"recipe": "fast"}, r"--recipe: recipe 'fast': expected one of \['default', 'paper'\]"),
+        ({"recipe": "none.json"}, r"--recipe: recipe file 'none\.json' does not exist"),
         ({"out": "a.npz"}, "exists and is not a directory"),
         ({"out": "a.npz/sub"}, "'a.npz' is not a directory"),
     ],
@@ -306,13 +436,42 @@ def test_mlid_compare_refuses_bad_arguments(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npz"]  # nothing written
 
 
-def test_mlid_compare_help_names_the_papers_recipe(capsys) -> None:
+def test_mlid_compare_help_names_the_recipe(capsys) -> None:
     parser = argparse.ArgumentParser()
     add_compare_arguments(parser)
     with pytest.raises(SystemExit):
         parser.parse_args(["--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "8,8,8,3,2, validated for the seed paper's data" in text
-    assert "default 10, validated for the seed paper's data" in text
+    assert "--recipe NAME|FILE.json" in text and "(default: default)" in text
+    assert "--arx-orders" not in text and "--arx-rate" not in text  # removed, hidden
     with pytest.raises(SystemExit):
         parser.parse_args(["--out", "x"])  # no files
+
+
+def test_mlid_compare_recipe(pilot_runs: Episode, tmp_path: Path, capsys) -> None:
+    """``--recipe paper`` and ``--recipe FILE.json`` identify with that recipe, recorded."""
+    a = str(pilot_runs.save(tmp_path / "model.npz"))
+    parser = argparse.ArgumentParser()
+    add_compare_arguments(parser)
+    args = parser.parse_args([a, "--out", str(tmp_path / "p"), "--recipe", "paper"])
+    assert run_compare(args) == 0
+    d = json.loads((tmp_path / "p" / "compare.json").read_text())
+    paper = compare_recipe("paper")
+    assert d["recipe_key"] == paper.key() and d["settings"]["recipe_name"] == "paper+average"
+    assert "recipe paper+average" in capsys.readouterr().out
+    mine = IdentificationSettings.default().replace(name="mine", max_order=4, average=True)
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(mine.to_dict()))
+    args = parser.parse_args([a, "--out", str(tmp_path / "m"), "--recipe", str(path), "--quiet"])
+    assert run_compare(args) == 0
+    d = json.loads((tmp_path / "m" / "compare.json").read_text())
+    assert d["recipe_key"] == mine.key()
+    orders = d["pilots"][0]["arx"]["settings"]["orders"]
+    values = list(orders.values()) if isinstance(orders, dict) else orders
+    assert max(values[:3]) <= 4  # the file's grid: orders up to 4
+    # The numbers of identify() with that recipe, through the .npz round trip.
+    ref = identify(Episode.load(a), mine)
+    assert (
+        d["pilots"][0]["arx"]["Hpe"]
+        == json.loads(json.dumps(ref.arx.estimate.to_json_dict()))["Hpe"]
+    )

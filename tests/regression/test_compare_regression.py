@@ -4,14 +4,15 @@ The known-answer tests are in ``tests/mlid/test_compare.py`` (the Table 1 pilot'
 crossovers, the shipped agent's linearised policy); these only say that a change moved a
 figure that used to be what it was.
 
-Source: printed at commit 2278a12 (before the layout refactor; the same at 8270251) by
+Source: printed after commit 01dd0be (compare identifies with the recipe) by
 
     compare_pilots([simulate_pilot_model(20, remnant_ratio=0.1),
                     simulate_agent("pretrained", runs=5)], ["pilot model", "agent"])
 
-with the defaults (ARX (8, 8, 8, 3, 2) at 10 Hz, seed 0). The figures in the old module
-docstring (RMS e 0.0717 rad, ARX crossover 2.02 rad/s, ...) came from an earlier simulation
-(commit a5e96bd) and no longer applied.
+with the default recipe (seed 0): the pilot model at 10 Hz with ARX (8, 7, 6, 3, 3); the
+agent's ARX model unstable (no stable structure on its noise-free runs), so only its FC
+crossovers exist. The figures pinned before (ARX (8, 8, 8, 3, 2) at 10 Hz, commit 2278a12)
+belonged to compare's own recipe of that time.
 """
 
 from __future__ import annotations
@@ -33,21 +34,17 @@ PINNED = {
         0.07048,
         0.1201,
         {
-            "arx": {"Hpe": (2.100, 35.58), "Hpx": (1.020, 86.93)},
-            "fit": {"Hpe": (2.088, 33.68), "Hpx": (1.063, 84.31)},
+            "arx": {"Hpe": (2.083, 36.92), "Hpx": (1.013, 85.86)},
+            "fit": {"Hpe": (2.088, 33.71), "Hpx": (1.062, 84.32)},
             "fc": {"Hpe": (2.190, 34.98), "Hpx": (1.149, 92.35)},
         },
-        (22 / 24, 21 / 24),
+        (17 / 24, 18 / 24),
     ),
     "agent": (
         1.952e-4,
         0.1471,
-        {
-            "arx": {"Hpe": (25.56, 23.32), "Hpx": (0.7992, 80.45)},
-            "fit": {"Hpe": (64.72, -24.66), "Hpx": (0.5875, 103.96)},
-            "fc": {"Hpx": (0.5482, 82.94)},  # Hpe: no crossing among the input frequencies
-        },
-        (2 / 24, 11 / 24),
+        {"fc": {"Hpx": (0.5482, 82.94)}},  # Hpe: no crossing among the input frequencies
+        (None, None),  # the ARX model is unstable: no agreement to count
     ),
 }
 
@@ -68,5 +65,9 @@ def test_compare_figures_unchanged(comparison: PilotComparison, label: str) -> N
         for resp, (wc, pm) in by_resp.items():
             c = p.crossovers[src][resp]
             assert_allclose([c.omega_c, c.phase_margin_deg], [wc, pm], rtol=RTOL, err_msg=src)
+    assert sorted(p.crossovers) == sorted(crossovers)
     # Fractions of 24 frequencies: exact counts.
-    assert (p.agreement["Hpe"], p.agreement["Hpx"]) == pytest.approx(agreement, abs=1e-12)
+    if agreement[0] is None:
+        assert p.agreement == {"Hpe": None, "Hpx": None} and p.arx_stable is False
+    else:
+        assert (p.agreement["Hpe"], p.agreement["Hpx"]) == pytest.approx(agreement, abs=1e-12)

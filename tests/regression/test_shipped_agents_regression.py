@@ -18,6 +18,7 @@ import pytest
 from agents.rl.agent import Agent, load_agent
 from agents.rl.pilot import rms_error, simulate_agent
 from agents.simulation import record, simulate_pilot_model
+from identification.recipe import IdentificationSettings
 from mlid.compare import PilotIdentification, compare_pilots
 
 pytestmark = pytest.mark.slow  # flies both shipped agents: make test-slow
@@ -37,13 +38,23 @@ def humanlike() -> Agent:
     return load_agent("humanlike")
 
 
+#: The recipe the shipped agents' stored figures were computed with (``compare_pilots``
+#: before it took a recipe: 10 Hz, scipy's anti-aliasing filter, ARX (8, 8, 8, 3, 2), FC
+#: with the paper's reading of Eqs. 5, 7).
+AT_TRAINING = IdentificationSettings.paper().replace(
+    name="at-training", arx_orders=(8, 8, 8, 3, 2), fc_magnitude_variance="paper"
+)
+
+
 @pytest.fixture(scope="module")
-def identified(humanlike: Agent) -> tuple[float, PilotIdentification]:
+def identified(humanlike: Agent) -> tuple[float, PilotIdentification, PilotIdentification]:
+    """RMS e, the default recipe's comparison and the at-training recipe's (20 runs, seed 0)."""
     runs = simulate_agent(humanlike, runs=20, seed=0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         cmp = compare_pilots([runs], ["agent"])
-    return rms_error(runs), cmp["agent"]
+        old = compare_pilots([runs], ["agent"], recipe=AT_TRAINING)
+    return rms_error(runs), cmp["agent"], old["agent"]
 
 
 def test_pretrained_agent_tracks_as_when_trained(pilot_rms: float) -> None:
@@ -70,7 +81,7 @@ def test_humanlike_settings(humanlike: Agent) -> None:
 
 
 def test_humanlike_tracks_like_a_pilot(humanlike: Agent, identified, pilot_rms: float) -> None:
-    rms_e, _ = identified
+    rms_e, _, _ = identified
     ev = humanlike.settings.training["evaluation"]
     # Stored when trained (20 runs, seed 0, 5 decimals): 0.0615 rad; the pilot model 0.07048.
     assert rms_e == pytest.approx(ev["rms_error_rad (20 runs, seed 0)"], abs=1e-4)
@@ -79,15 +90,18 @@ def test_humanlike_tracks_like_a_pilot(humanlike: Agent, identified, pilot_rms: 
 
 
 def test_humanlike_crossover_inside_band(humanlike: Agent, identified) -> None:
-    _, p = identified
+    _, p, at_training = identified
     ev = humanlike.settings.training["evaluation"]
-    # Stored when trained: ARX 2.576 rad/s, 20.35 deg. Printed at commit 2278a12 (20 runs,
-    # seed 0): fit 2.21 rad/s, 24.4 deg; FC 2.78 rad/s, 23.1 deg; seeds 1-3 2.21-2.76 rad/s,
-    # 14.5-23.9 deg (the pilot model 2.07 rad/s, 36.6 deg).
-    arx = p.crossovers["arx"]["Hpe"]
+    # Stored when trained: ARX 2.576 rad/s, 20.35 deg, with the recipe of that time (which
+    # gives them again here, to rounding).
+    arx = at_training.crossovers["arx"]["Hpe"]
     assert arx.omega_c == pytest.approx(ev["Hpe_crossover_arx_rad_s"], rel=1e-3)
     assert arx.phase_margin_deg == pytest.approx(ev["Hpe_phase_margin_arx_deg"], abs=0.05)
-    for src in ("arx", "fit", "fc"):  # the bounds of commit 2278a12
+    # The default recipe (10 Hz by the rate rule, FPE structure, stable only), 20 runs,
+    # seeds 0-3: ARX 2.57-2.68 rad/s, 16.8-22.8 deg; fit 2.43-2.51 rad/s, 15.8-19.5 deg;
+    # FC 2.35-2.78 rad/s, 16.2-23.1 deg (the pilot model 2.07 rad/s, 36.6 deg). The bounds
+    # are commit 2278a12's, which every seed meets with either recipe.
+    for src in ("arx", "fit", "fc"):
         c = p.crossovers[src]["Hpe"]
         assert 1.5 <= c.omega_c <= 4.0, (src, c)
         assert BAND[0] < c.omega_c < BAND[1]
@@ -97,11 +111,16 @@ def test_humanlike_crossover_inside_band(humanlike: Agent, identified) -> None:
 
 
 def test_humanlike_motion_cues_and_agreement(identified) -> None:
-    _, p = identified
-    # Printed at commit 2278a12 (20 runs, seed 0): Hpx non-zero; FC/ARX agree at 58 % (Hpe)
-    # and 92 % (Hpx) of the input frequencies (seeds 1-3: 67-79 %, 83-88 %); the pilot model
-    # 92 % / 88 %. The bounds are that commit's.
-    assert p.hpx_nonzero
-    assert p.agreement["Hpe"] >= 0.5
+    _, p, at_training = identified
+    # The default recipe, 20 runs, seeds 0-3: FC and ARX agree at 96-100 % of the 24 input
+    # frequencies for Hpe and for Hpx (seed 0: 23/24 each); with the at-training recipe 58 %
+    # (Hpe) and 92 % (Hpx) at seed 0 (seeds 1-3: 67-79 %, 83-88 %). Two unbiased estimates
+    # with correct Gaussian std agree within 2 combined std at about 95 % of the frequencies:
+    # 18 of 24 (75 %) or fewer would happen with probability below 1e-3 (binomial, p = 0.95).
+    assert p.hpx_nonzero and at_training.hpx_nonzero
+    assert p.agreement["Hpe"] >= 0.75
     assert p.agreement["Hpx"] >= 0.75
+    # At training time's figures, with its recipe (the bounds of commit 2278a12).
+    assert at_training.agreement["Hpe"] >= 0.5
+    assert at_training.agreement["Hpx"] >= 0.75
     assert np.isfinite(p.crossovers["arx"]["Hpx"].omega_c)
