@@ -42,6 +42,7 @@ __all__ = [
     "ArxResult",
     "Identification",
     "arx_estimate",
+    "choose_structure",
     "cross_validation_vaf",
     "identify",
     "select_recipe_window",
@@ -287,6 +288,31 @@ def _structure(
         tries=recipe.stability_tries,
     )
     return structure, None
+
+
+def choose_structure(episode: Episode, recipe: IdentificationSettings) -> StructureChoice:
+    """The recipe's ARX structure search on ``episode`` alone (a study's selection runs).
+
+    The same resampling and search as :func:`arx_estimate`, without the fit of every run.
+
+    Parameters
+    ----------
+    episode : Episode
+        Runs of the condition at the recorded rate, with their forcing functions.
+    recipe : IdentificationSettings
+    """
+    from identification.input_lines import input_frequencies
+    from identification.preprocessing import resample_episode
+
+    band = float(input_frequencies(episode.ft, episode.fd, episode.dt).omega.max())
+    rate = working_rate(episode, band, recipe)
+    ep = episode
+    if abs(rate * episode.dt - 1.0) > 1e-9:
+        ep = resample_episode(episode, rate, max_input_omega=band, cutoff=recipe.anti_alias_cutoff)
+    st = ep.stacked()
+    structure, _ = _structure(st.u, st.e, st.x, ep.dt, recipe.replace(arx_orders=None), None)
+    assert structure is not None
+    return structure
 
 
 def _one_fit(model: Any, w: NDArray, u: NDArray, e: NDArray, x: NDArray) -> dict[str, Any]:

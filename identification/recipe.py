@@ -14,7 +14,7 @@ recipes:
 * :meth:`IdentificationSettings.paper` -- exactly what the seed paper's Monte Carlo study
   (``mlid reproduce``) uses: 10 Hz (Nieuwenhuizen et al. (2008), Sec. IV.D), scipy's
   anti-aliasing filter with its -6 dB point at the new Nyquist frequency, FPE pooled over the
-  first 50 runs, no stability restriction (on the paper's data every model is stable).
+  first 10 runs, no stability restriction (on the paper's data every model is stable).
 
 Decision (recorded in docs/decisions.md): the study keeps the ``paper`` recipe so that its
 figures stay those of the earlier studies; on the paper's data the two recipes differ only
@@ -228,6 +228,7 @@ class IdentificationSettings:
             arx_rate=10.0,
             anti_alias_cutoff=1.0,
             stability="any",
+            selection_runs=10,
         )
 
     def replace(self, **changes: Any) -> IdentificationSettings:

@@ -8,20 +8,20 @@ model-selection variance; (ii) fixed orders let every chunk be fitted in one bat
 
 from __future__ import annotations
 
-import numpy as np
-
 from mlid.study.settings import STUDY_TASK, StudySettings
 
 __all__ = ["choose_arx_orders"]
 
 
 def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
-    """The ARX structure held for the study, by Akaike's FPE pooled over the first runs.
+    """The ARX structure held for the study, chosen by the study's recipe on its first runs.
 
-    Every run of the first ``order_selection_runs`` is searched over the default grid
-    (:meth:`identification.arx.ArxGrid.default` at ``arx_rate``); the structure with the
-    smallest mean ``log FPE`` over those runs is held. Pooling makes the choice stable: the
-    per-run minima scatter over near-equivalent structures.
+    The first ``order_selection_runs`` runs (those of chunk 0) are resampled and searched as
+    :func:`identification.pipeline.arx_estimate` does for any recording
+    (:func:`identification.structure.select_structure` with the recipe's grid, criterion,
+    pooling and stability rule; for the ``paper`` recipe: the default grid at 10 Hz, the
+    smallest mean ``log FPE`` over the runs). Pooling makes the choice stable: the per-run
+    minima scatter over near-equivalent structures.
 
     Parameters
     ----------
@@ -34,10 +34,11 @@ def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
         ``(na, nb_e, nb_x, nk_e, nk_x)`` at ``settings.arx_rate``.
     """
     from agents.simulation import simulate_pilot_model
-    from identification.arx import arx_order_search, resample_episode
+    from identification.pipeline import choose_structure
 
     if settings.arx_orders is not None:
         return settings.arx_orders
+    recipe = settings.identification_settings()
     n = min(settings.order_selection_runs, settings.runs)
     ep = simulate_pilot_model(
         n,
@@ -47,13 +48,5 @@ def choose_arx_orders(settings: StudySettings) -> tuple[int, ...]:
         steady_state=settings.steady_state,
         task=STUDY_TASK,
     )
-    ep = resample_episode(ep, settings.arx_rate).stacked()
-    total = None
-    candidates = None
-    for i in range(ep.n_runs):
-        search = arx_order_search(ep.u[i], ep.e[i], ep.x[i], ep.dt, criterion="fpe")
-        v = np.log(search.values())
-        total = v if total is None else total + v
-        candidates = search.candidates
-    assert total is not None and candidates is not None
-    return tuple(int(k) for k in candidates[int(np.argmin(total))])
+    structure = choose_structure(ep, recipe)
+    return tuple(int(k) for k in structure.pooled_orders)

@@ -13,6 +13,7 @@ import numpy as np
 from identification.errors import InputError
 from identification.jsonio import dumps
 from identification.pilot_model import PilotModelParameters
+from identification.recipe import IdentificationSettings
 from mlid_env.task import TrackingTask
 
 __all__ = [
@@ -78,6 +79,12 @@ class StudySettings:
     steady_state : bool
         Start every run in the periodic steady state (default); ``False`` flies the
         experiment's 8.08 s run-in from rest, whose transient biases the low frequencies.
+    recipe : str or mapping
+        The identification recipe (:mod:`identification.recipe`): a name (``"paper"``, the
+        default, or ``"default"``) or a recipe record (:meth:`IdentificationSettings.to_dict`).
+        The study's ``arx_rate``, ``arx_orders`` and ``order_selection_runs`` replace the
+        recipe's ``arx_rate``, ``arx_orders`` and ``selection_runs``
+        (:meth:`identification_settings`), so that the recipe recorded is the one used.
     """
 
     runs: int = 10_000
@@ -89,6 +96,7 @@ class StudySettings:
     arx_rate: float = 10.0
     order_selection_runs: int = 10
     steady_state: bool = True
+    recipe: Any = "paper"
 
     def __post_init__(self) -> None:
         if isinstance(self.runs, bool) or not isinstance(self.runs, (int, np.integer)):
@@ -105,11 +113,36 @@ class StudySettings:
             raise StudyError(f"chunk_size must be >= 1; got {self.chunk_size}")
         if self.arx_orders is not None:
             object.__setattr__(self, "arx_orders", tuple(int(v) for v in self.arx_orders))
+        self.identification_settings()  # a bad recipe is refused now, not in a worker
+
+    def identification_settings(self) -> IdentificationSettings:
+        """The recipe every run of the study is identified with (see ``recipe``).
+
+        Raises
+        ------
+        StudyError
+            For an unknown recipe name or a malformed record.
+        """
+        from identification.recipe import RecipeError, load_recipe
+
+        try:
+            if isinstance(self.recipe, str):
+                base = load_recipe(self.recipe)
+            else:
+                base = IdentificationSettings.from_dict(self.recipe, source="study recipe")
+            return base.replace(
+                arx_rate=float(self.arx_rate),
+                arx_orders=self.arx_orders,
+                selection_runs=int(self.order_selection_runs),
+            )
+        except RecipeError as exc:
+            raise StudyError(f"study recipe: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
         """The settings as plain JSON values (``arx_orders`` a list or ``None``)."""
         d = dataclasses.asdict(self)
         d["arx_orders"] = None if self.arx_orders is None else list(self.arx_orders)
+        d["recipe"] = self.recipe if isinstance(self.recipe, str) else dict(self.recipe)
         return d
 
     def decisive(self, arx_orders: Sequence[int]) -> dict[str, Any]:
@@ -132,6 +165,7 @@ class StudySettings:
             arx_rate=float(self.arx_rate),
             steady_state=bool(self.steady_state),
             arx_orders=[int(v) for v in arx_orders],
+            recipe=self.identification_settings().replace(arx_orders=None).to_dict(),
         )
         return dict(sorted(d.items()))
 
