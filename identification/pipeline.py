@@ -44,6 +44,7 @@ __all__ = [
     "arx_estimate",
     "choose_structure",
     "cross_validation_vaf",
+    "fc_estimate",
     "identify",
     "select_recipe_window",
     "working_rate",
@@ -290,6 +291,34 @@ def _structure(
     return structure, None
 
 
+def fc_estimate(
+    episode: Episode, recipe: IdentificationSettings, freqs: Any = None
+) -> FrequencyResponseEstimate:
+    """The recipe's FC step (Sec. III) on ``episode``, the recipe recorded in its settings.
+
+    Parameters
+    ----------
+    episode : Episode
+        The window (averaged if the recipe averages).
+    recipe : IdentificationSettings
+    freqs : InputFrequencies, optional
+        The input frequencies already detected (else detected here).
+    """
+    from identification.fourier import fc_identify
+
+    fc = fc_identify(
+        episode,
+        interpolation=recipe.fc_interpolation,
+        epsilon=recipe.fc_epsilon,
+        magnitude_variance=recipe.fc_magnitude_variance,
+        target_k=None if freqs is None else freqs.target_k,
+        disturbance_k=None if freqs is None else freqs.disturbance_k,
+    )
+    return dataclasses.replace(
+        fc, settings={**fc.settings, "recipe": recipe.to_dict(), "recipe_key": recipe.key()}
+    )
+
+
 def choose_structure(episode: Episode, recipe: IdentificationSettings) -> StructureChoice:
     """The recipe's ARX structure search on ``episode`` alone (a study's selection runs).
 
@@ -393,21 +422,7 @@ def identify(
     arx_w = None if omega is None else _checked_omega(omega)
     omega, source, freqs = _frequencies(episode, recipe)
     notes.append(f"frequencies: {omega.size} input frequencies {source}")
-    fc = None
-    if "fc" in recipe.methods:
-        from identification.fourier import fc_identify
-
-        fc = fc_identify(
-            episode,
-            interpolation=recipe.fc_interpolation,
-            epsilon=recipe.fc_epsilon,
-            magnitude_variance=recipe.fc_magnitude_variance,
-            target_k=freqs.target_k,
-            disturbance_k=freqs.disturbance_k,
-        )
-        fc = dataclasses.replace(
-            fc, settings={**fc.settings, "recipe": recipe.to_dict(), "recipe_key": recipe.key()}
-        )
+    fc = fc_estimate(episode, recipe, freqs) if "fc" in recipe.methods else None
     arx = None
     if "arx" in recipe.methods:
         w_arx = omega if arx_w is None else arx_w
