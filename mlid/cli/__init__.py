@@ -5,7 +5,8 @@
 * :mod:`~mlid.cli.fit` -- ``mlid fit`` (pilot-model parameters, CRLB);
 * :mod:`~mlid.cli.reproduce` -- ``mlid reproduce`` (the paper's Monte Carlo study);
 * :mod:`~mlid.cli.train` -- ``mlid train`` (RL agents);
-* :mod:`~mlid.cli.compare` -- ``mlid compare`` (several pilots identified alike).
+* :mod:`~mlid.cli.compare` -- ``mlid compare`` (several pilots identified alike);
+* :mod:`~mlid.cli.design` -- ``mlid design`` (forcing functions).
 
 Errors. A user error -- one of the project's own exception types
 (:class:`~identification.errors.MlidError`: a bad argument, a missing or unreadable file the
@@ -23,7 +24,7 @@ import argparse
 from collections.abc import Sequence
 
 from identification.errors import MlidError
-from mlid.cli import compare, fit, identify, reproduce, simulate, train
+from mlid.cli import compare, design, fit, identify, reproduce, simulate, train
 from mlid.cli.common import finite_float, positive_int
 
 __all__ = ["build_parser", "main"]
@@ -115,6 +116,12 @@ def build_parser() -> argparse.ArgumentParser:
             "identify several pilots alike and compare them",
             compare.add_compare_arguments,
             compare.run_compare,
+        ),
+        (
+            "design",
+            "design a target and a disturbance (multisines) for the task",
+            design.add_design_arguments,
+            design.run_design,
         ),
         (
             "reproduce",
