@@ -24,7 +24,7 @@ import argparse
 from collections.abc import Sequence
 
 from identification.errors import MlidError
-from mlid.cli import compare, design, fit, identify, reproduce, simulate, train
+from mlid.cli import compare, design, experiment, fit, identify, reproduce, simulate, train
 from mlid.cli.common import finite_float, positive_int
 
 __all__ = ["build_parser", "main"]
@@ -128,6 +128,12 @@ def build_parser() -> argparse.ArgumentParser:
             "the Monte Carlo study of the seed paper, Sec. V",
             _add_reproduce_arguments,
             reproduce.run_reproduce,
+        ),
+        (
+            "experiment",
+            "an experiment of Sec. VI: subjects x conditions x trials, Table 4",
+            experiment.add_experiment_arguments,
+            experiment.run_experiment,
         ),
     ]
     for name, help_text, add_arguments, run in commands:
