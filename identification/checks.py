@@ -3,10 +3,28 @@
 One set of checks, one exception type (:class:`SignalError`), one wording: the FC method, the
 ARX/PEM models, the metrics and the episode reader all call these, so the same bad input gets
 the same message wherever it enters.
+
+Plausibility. Beyond what can be computed at all, two checks say what a tracking experiment
+can be (a manual-control loop of crossover near 1-5 rad/s, its angles in radians):
+
+* the sample time ``dt`` lies in :data:`DT_RANGE`, 1e-4 s to 1 s. Longer is refused
+  (:func:`check_dt_plausible`): at 1 s the Nyquist frequency is 3.1 rad/s, at the crossover
+  itself, and ``dt = 10 s`` is the signature of ``t`` in milliseconds. Shorter is a
+  :class:`SignalWarning` only: 10 kHz acquisition exists, if rarely;
+* the RMS of an angle (``ft``, ``e``, ``x``) stays below :data:`ANGLE_RMS_LIMIT`, 2 rad
+  (115 deg): a larger one in a tracking task suggests degrees, and is a
+  :class:`SignalWarning` naming the signal and its RMS (:func:`warn_if_degrees`), not an
+  error, since a recording in other units (a position in metres) could be there. The check
+  does not see small angles in degrees: the paper's target, 0.065 rad RMS, is 3.7 "rad" in
+  degrees and is caught; a target below 2 deg RMS would not be.
+
+Magnitude. Values above :data:`MAX_MAGNITUDE` (1e150) are refused by :func:`as_signal`: their
+squares, the powers and spectra every method computes, overflow double precision.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,17 +34,102 @@ from numpy.typing import ArrayLike, NDArray
 from identification.errors import InputError
 
 __all__ = [
+    "ANGLE_RMS_LIMIT",
+    "DT_RANGE",
+    "MAX_MAGNITUDE",
     "SignalError",
+    "SignalWarning",
     "as_signal",
     "check_dt",
+    "check_dt_plausible",
     "check_not_constant",
     "check_number",
     "check_same_shape",
+    "warn_if_degrees",
 ]
+
+#: Sample times a tracking experiment can have [s]: 10 kHz to 1 Hz.
+DT_RANGE: tuple[float, float] = (1e-4, 1.0)
+
+#: The RMS above which an angle [rad] looks like degrees: 2 rad (115 deg).
+ANGLE_RMS_LIMIT = 2.0
+
+#: The largest magnitude a sample may have: squares of larger values overflow float64.
+MAX_MAGNITUDE = 1e150
 
 
 class SignalError(InputError):
     """A signal or sample time that cannot be identified from (shape, NaN, constant, dt)."""
+
+
+class SignalWarning(UserWarning):
+    """A signal or sample time that can be computed with but is implausible for tracking."""
+
+
+def check_dt_plausible(dt: float, error: type[Exception] = SignalError) -> float:
+    """Refuse a sample time ``dt`` [s] above :data:`DT_RANGE`, warn below it.
+
+    Parameters
+    ----------
+    dt : float
+        The sample time [s], already positive and finite (:func:`check_dt`).
+    error : type of Exception
+        The exception raised for a ``dt`` above 1 s.
+
+    Raises
+    ------
+    SignalError
+        (or ``error``) For ``dt`` > 1 s, naming ``t`` in milliseconds as the likely cause.
+
+    Warns
+    -----
+    SignalWarning
+        For ``dt`` < 1e-4 s.
+    """
+    low, high = DT_RANGE
+    if dt > high:
+        raise error(
+            f"dt = {dt:g} s (the step of t) is longer than a tracking experiment samples "
+            f"({low:g} s to {high:g} s): is t in milliseconds? give t and dt in seconds"
+        )
+    if dt < low:
+        warnings.warn(
+            f"dt = {dt:g} s (the step of t) is shorter than tracking experiments sample "
+            f"({low:g} s to {high:g} s): is t in seconds?",
+            SignalWarning,
+            stacklevel=3,
+        )
+    return dt
+
+
+def warn_if_degrees(name: str, arr: NDArray[np.float64], source: str = "") -> None:
+    """Warn when the angle ``name`` (``ft``, ``e``, ``x`` [rad]) looks like degrees.
+
+    Parameters
+    ----------
+    name : str
+        The signal's name in the message.
+    arr : ndarray, shape (samples,) or (runs, samples)
+        Its samples [rad]; the evidence is the RMS over all of them.
+    source : str
+        What the signal came from (a file name), put before the message.
+
+    Warns
+    -----
+    SignalWarning
+        When the RMS exceeds :data:`ANGLE_RMS_LIMIT`.
+    """
+    rms = float(np.sqrt(np.mean(np.square(arr))))
+    if rms > ANGLE_RMS_LIMIT:
+        where = f"{source}: " if source else ""
+        warnings.warn(
+            f"{where}signal {name!r} has an RMS of {rms:.4g}, as an angle "
+            f"{np.degrees(rms):.0f} deg "
+            f"(a tracking task stays below {ANGLE_RMS_LIMIT:g} rad): it looks like degrees; "
+            f"give angles in radians ({name} * pi / 180)",
+            SignalWarning,
+            stacklevel=3,
+        )
 
 
 def check_number(name: str, value: Any, *, low: float = -np.inf, strict: bool = False) -> float:
@@ -107,7 +210,7 @@ def as_signal(
         For values that are not numeric.
     SignalError
         (or ``error``) For complex values, another number of dimensions, too few samples, NaN
-        or infinity.
+        or infinity, or a magnitude above :data:`MAX_MAGNITUDE`.
     """
     if np.iscomplexobj(value):
         raise error(f"signal {name!r} is complex; expected real samples")
@@ -125,6 +228,13 @@ def as_signal(
         bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
         raise error(
             f"signal {name!r} contains {bad} NaN or infinite values; expected finite samples"
+        )
+    peak = float(np.max(np.abs(arr)))
+    if peak > MAX_MAGNITUDE:
+        raise error(
+            f"signal {name!r} has values up to {peak:.3g} in magnitude; expected below "
+            f"{MAX_MAGNITUDE:g} (the squares of larger values overflow double precision: a "
+            "unit or scaling error?)"
         )
     return arr
 

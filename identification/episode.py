@@ -57,7 +57,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from identification.checks import as_signal, check_dt, check_same_shape
+from identification.checks import (
+    as_signal,
+    check_dt,
+    check_dt_plausible,
+    check_same_shape,
+    warn_if_degrees,
+)
 from identification.episode_io import EpisodeFormatError, read_named_arrays, write_arrays
 from identification.jsonio import dumps
 from identification.multisine import Multisine
@@ -178,7 +184,7 @@ class Episode:
         t = _signal("t", self.t)
         if t.ndim != 1:
             raise EpisodeFormatError(f"t must have shape (samples,); got {t.shape}")
-        dt = _dt(self.dt)
+        dt = check_dt_plausible(_dt(self.dt), error=EpisodeFormatError)
         if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9 * max(1.0, abs(t[-1]))):
             raise EpisodeFormatError(
                 f"t must be uniformly spaced by dt={dt} s; got steps between "
@@ -424,7 +430,15 @@ class Episode:
             For missing or non-numeric signals (``x`` cannot be derived: that needs a model of
             the plant), no timing, 2-D signals whose layout cannot be told (see Notes), a
             forcing-function definition without its period, or unreadable
-            ``metadata_json``; the message names ``source`` and the key.
+            ``metadata_json``; the message names ``source`` and the key. Also for a sample
+            time above 1 s (``t`` in milliseconds?;
+            :func:`~identification.checks.check_dt_plausible`).
+
+        Warns
+        -----
+        SignalWarning
+            For a sample time below 1e-4 s, or an angle (``ft``, ``e``, ``x``) whose RMS
+            exceeds 2 rad (degrees?; :func:`~identification.checks.warn_if_degrees`).
 
         Notes
         -----
@@ -463,11 +477,14 @@ class Episode:
                 f"(and t or dt){why}; found {sorted(map(str, data))}"
             )
         try:
-            return cls._from_arrays(data, source, layout, notes)
+            episode = cls._from_arrays(data, source, layout, notes)
         except EpisodeFormatError as exc:
             if str(exc).startswith(source):
                 raise
             raise EpisodeFormatError(f"{source}: {exc}") from exc
+        for name in ("ft", "e", "x"):  # the angles [rad]
+            warn_if_degrees(name, getattr(episode, name), source)
+        return episode
 
     @classmethod
     def _from_arrays(

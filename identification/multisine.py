@@ -112,7 +112,9 @@ class Multisine:
                 "Multisine needs period=..., the time [s] on which its frequencies are integer "
                 "multiples k of 2 pi / period (81.92 s for the paper's Table 2)"
             )
-        if isinstance(self.period, bool) or not isinstance(self.period, (int, float, np.floating)):
+        if isinstance(self.period, (bool, np.bool_)) or not isinstance(
+            self.period, (int, float, np.integer, np.floating)
+        ):
             raise TypeError(f"Multisine period must be a number of seconds; got {self.period!r}")
         if not np.isfinite(self.period) or self.period <= 0:
             raise MultisineError(

@@ -31,23 +31,33 @@ def check_action(action: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
     Raises
     ------
     TypeError
-        If ``action`` is not numeric.
+        If ``action`` is not real numbers: ``None``, text, booleans and complex numbers are
+        refused, not converted.
     ValueError
         If its size does not fit ``shape`` or an entry is NaN or infinite.
     """
     try:
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"action must be numeric with shape {shape}; got {action!r}") from exc
+    if raw.dtype.kind not in "iuf":
+        # None, text ('0.5'), booleans (True) and complex numbers are refused, not coerced:
+        # each is a caller's bug that a float conversion would hide.
+        shown = f"{type(action).__name__} {action!r}"
+        raise TypeError(
+            f"action must be numeric, real numbers (float or int), with shape {shape}; got "
+            f"{shown[:80]}"
+        )
+    a = raw.astype(np.float64, copy=False)
     if a.shape != shape:
         if a.size == int(np.prod(shape)):
             a = a.reshape(shape)
         else:
             raise ValueError(f"action must have shape {shape}; got shape {a.shape}")
-    # Fast screen (one BLAS call): a.a is finite unless some entry is NaN, inf or huge.
-    flat = a.reshape(-1)
-    if not np.isfinite(flat @ flat) and not np.all(np.isfinite(flat)):
-        raise ValueError(f"action must be finite (no NaN or inf); got {flat[:8]}")
+    # isfinite, not a dot product: a huge finite action (1e308, clipped later) must not
+    # overflow into a RuntimeWarning.
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite (no NaN or inf); got {a.reshape(-1)[:8]}")
     return a
 
 

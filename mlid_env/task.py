@@ -23,16 +23,25 @@ from identification.pilot_model import KC_DEFAULT
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 from mlid_env.plant import DoubleIntegrator
 
-__all__ = ["RESET_OPTIONS", "TrackingTask"]
+__all__ = ["MAX_DURATION", "PERIOD_RANGE", "RESET_OPTIONS", "TrackingTask"]
 
 #: Keys accepted in ``reset(options=...)`` and their expected types.
 RESET_OPTIONS: dict[str, tuple[type, ...]] = {
     "target": (Multisine,),
     "disturbance": (Multisine,),
-    "run_in": (int, float),
-    "measurement_time": (int, float),
-    "random_phases": (bool,),
+    "run_in": (int, float, np.integer, np.floating),
+    "measurement_time": (int, float, np.integer, np.floating),
+    "random_phases": (bool, np.bool_),
 }
+
+#: The longest run-in and measurement window accepted [s]: an hour. Tracking runs last
+#: minutes (the paper's 8.08 s + 81.92 s); a longer one is a unit or typing error, and its
+#: forcing tables would not fit in memory (1e9 s at 100 Hz is 745 GiB).
+MAX_DURATION = 3600.0
+
+#: The forcing period accepted [s]: from 1 s (a base frequency of 6.3 rad/s, above the
+#: crossover of any manual-control loop) to an hour (the longest run).
+PERIOD_RANGE = (1.0, MAX_DURATION)
 
 
 @dataclass(frozen=True)
@@ -42,18 +51,19 @@ class TrackingTask:
     Parameters
     ----------
     target, disturbance : Multisine
-        Forcing functions ``ft`` [rad] and ``fd`` [control unit]; Table 2 by default.
+        Forcing functions ``ft`` [rad] and ``fd`` [control unit]; Table 2 by default. Their
+        period must lie in :data:`PERIOD_RANGE` (1 s to an hour).
     dt : float
         Sample time [s] (0.01 s, 100 Hz).
     Kc : float
         Plant gain of ``Hc = Kc / s^2``.
     run_in : float
-        Run-in time before the measurement window [s] (8.08 s in the paper); >= 0 and a
-        whole number of samples.
+        Run-in time before the measurement window [s] (8.08 s in the paper); in [0,
+        :data:`MAX_DURATION`] and a whole number of samples.
     measurement_time : float or None
         Length of the measurement window [s]; ``None`` means one period of the forcing
         functions (81.92 s). Must be a positive whole number of forcing periods so that the
-        DFT has no leakage at the input frequencies.
+        DFT has no leakage at the input frequencies, and at most :data:`MAX_DURATION`.
     motion_cues : bool
         Append roll rate ``p`` [rad/s] and roll acceleration [rad/s^2] to the observation.
     error_rate : bool
@@ -64,6 +74,7 @@ class TrackingTask:
         Control authority [control unit]: action ``a`` in [-1, 1] maps to ``u = max_control a``.
     random_phases : bool
         Draw the forcing-function phases uniformly at every reset from the env's ``np_random``.
+        The flags accept Python and numpy booleans (``np.bool_``).
     """
 
     target: Multisine = PAPER_TARGET
@@ -97,8 +108,15 @@ class TrackingTask:
         for name in ("dt", "Kc", "run_in", "control_weight", "max_control"):
             object.__setattr__(self, name, check_number(name, getattr(self, name)))
         for name in ("motion_cues", "error_rate", "random_phases"):
-            if not isinstance(getattr(self, name), bool):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be True or False; got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        low, high = PERIOD_RANGE
+        if not low <= self.target.period <= high:
+            raise ValueError(
+                f"forcing period {self.target.period:g} s is outside what a tracking experiment "
+                f"can be ({low:g} s to {high:g} s; the paper's is 81.92 s)"
+            )
         if self.dt <= 0:
             raise ValueError(f"dt must be > 0 s; got {self.dt}")
         nyquist = np.pi / self.dt
@@ -114,8 +132,11 @@ class TrackingTask:
             raise ValueError(f"max_control must be > 0; got {self.max_control}")
         if self.control_weight < 0:
             raise ValueError(f"control_weight must be >= 0; got {self.control_weight}")
-        if self.run_in < 0:
-            raise ValueError(f"run_in must be >= 0 s; got {self.run_in}")
+        if not 0 <= self.run_in <= MAX_DURATION:
+            raise ValueError(
+                f"run_in must be >= 0 s and at most {MAX_DURATION:g} s (an hour; the paper's "
+                f"is 8.08 s); got {self.run_in:g} s"
+            )
         if not _is_whole(self.run_in / self.dt):
             raise ValueError(
                 f"run_in must be a whole number of samples of dt={self.dt} s; got {self.run_in} s"
@@ -126,8 +147,11 @@ class TrackingTask:
             if self.measurement_time is None
             else check_number("measurement_time", self.measurement_time)
         )
-        if tm <= 0:
-            raise ValueError(f"measurement_time must be > 0 s; got {tm}")
+        if not 0 < tm <= MAX_DURATION:
+            raise ValueError(
+                f"measurement_time must be > 0 s and at most {MAX_DURATION:g} s (an hour); "
+                f"got {tm:g} s"
+            )
         if not _is_whole(tm / period):
             raise ValueError(
                 f"measurement_time must be a whole number of forcing periods ({period} s) so the "

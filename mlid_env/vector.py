@@ -6,10 +6,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from mlid_env.rendering import compensatory_frame
 from mlid_env.roll_tracking import check_action
 from mlid_env.task import TrackingTask
 
@@ -41,23 +43,38 @@ class RollTrackingVectorEnv(VectorEnv):
         Runs stepped together, >= 1.
     task : TrackingTask, optional
         The condition; or give its arguments as keywords (as ``gymnasium.make_vec`` does).
+    render_mode : {None, "rgb_array"}
+        ``"rgb_array"``: :meth:`render` returns one compensatory-display frame per run (as the
+        single env's); any other mode is refused.
     **task_kwargs
         :class:`~mlid_env.task.TrackingTask` arguments (``None`` values are dropped).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
         "autoreset_mode": AutoresetMode.NEXT_STEP,
-        "render_modes": [],
+        "render_modes": ["rgb_array"],
+        "render_fps": 100,
     }
 
-    def __init__(self, num_envs: int = 1, *, task: TrackingTask | None = None, **task_kwargs: Any):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        task: TrackingTask | None = None,
+        render_mode: str | None = None,
+        **task_kwargs: Any,
+    ):
         if (
             isinstance(num_envs, bool)
             or not isinstance(num_envs, (int, np.integer))
             or num_envs < 1
         ):
             raise ValueError(f"num_envs must be a positive integer; got {num_envs!r}")
-        task_kwargs.pop("render_mode", None)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or 'rgb_array' (one frame per run); got {render_mode!r}"
+            )
+        self.render_mode = render_mode
         if task is not None and task_kwargs:
             raise TypeError(
                 f"give either task or task keyword arguments, not both; got {sorted(task_kwargs)}"
@@ -83,6 +100,7 @@ class RollTrackingVectorEnv(VectorEnv):
         self._acc = np.zeros(b)
         self._plant = task.plant()
         self._phases: tuple[NDArray, NDArray] | None = None
+        self._run_rngs: list[np.random.Generator] | None = None
         self._ft_table: NDArray | None = None
         self._fd_table: NDArray | None = None
         self._ftr_table: NDArray | None = None
@@ -96,8 +114,11 @@ class RollTrackingVectorEnv(VectorEnv):
         Parameters
         ----------
         seed : int or list of int, optional
-            Seeds ``self.np_random`` (the first entry of a list; one generator draws the
-            phases of every run).
+            An int seeds ``self.np_random``, one generator that draws the phases of every run.
+            A list gives one seed per run (``num_envs`` entries): run ``i`` draws its phases
+            from its own generator seeded with ``seed[i]``, so it flies what
+            ``RollTrackingEnv.reset(seed=seed[i])`` flies; ``self.np_random`` is seeded with
+            ``seed[0]``.
         options : dict, optional
             Episode overrides, as :meth:`RollTrackingEnv.reset
             <mlid_env.roll_tracking.RollTrackingEnv.reset>` takes them.
@@ -108,7 +129,19 @@ class RollTrackingVectorEnv(VectorEnv):
         info : dict
             Empty.
         """
-        super().reset(seed=seed if not isinstance(seed, list) else seed[0])
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(
+                    f"reset(seed=...) got {len(seed)} seed(s) for {self.num_envs} runs; give one "
+                    "per run, or one int"
+                )
+            # gymnasium's own generator per seed: the single env's, and its checks of a seed.
+            self._run_rngs = [seeding.np_random(s)[0] for s in seed]
+            super().reset(seed=seed[0])
+        else:
+            if seed is not None:
+                self._run_rngs = None
+            super().reset(seed=seed)
         task = self.task.with_options(options)
         self._episode_task = task
         t = task.time()
@@ -125,7 +158,17 @@ class RollTrackingVectorEnv(VectorEnv):
 
     def _start(self) -> None:
         task = self._episode_task
-        if task.random_phases:
+        if task.random_phases and self._run_rngs is not None:
+            # One generator per run, drawn in the single env's order (target, disturbance).
+            draws = [
+                (
+                    rng.uniform(0.0, 2.0 * np.pi, size=len(task.target)),
+                    rng.uniform(0.0, 2.0 * np.pi, size=len(task.disturbance)),
+                )
+                for rng in self._run_rngs
+            ]
+            self._phases = (np.array([d[0] for d in draws]), np.array([d[1] for d in draws]))
+        elif task.random_phases:
             rng = self.np_random
             self._phases = (
                 rng.uniform(0, 2 * np.pi, (self.num_envs, len(task.target))),
@@ -193,6 +236,15 @@ class RollTrackingVectorEnv(VectorEnv):
         np.negative(reward, out=reward)
         self._done = self._k >= task.total_steps
         return obs, reward, np.zeros(b, dtype=bool), np.full(shape, self._done), info
+
+    def render(self) -> tuple[NDArray[np.uint8], ...] | None:
+        """One compensatory-display frame per run (``render_mode="rgb_array"``), else ``None``."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._k < 0:
+            return tuple(compensatory_frame(0.0) for _ in range(self.num_envs))
+        e = self._obs(*self._forcing(min(self._k, self._episode_task.total_steps)))[:, 0]
+        return tuple(compensatory_frame(float(v)) for v in e)
 
     # ----------------------------------------------------------- helpers
     def _forcing(self, k: int) -> tuple[Any, Any]:

@@ -21,11 +21,16 @@ its traceback (exit status 1).
 from __future__ import annotations
 
 import argparse
+import re
+import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any
 
+from identification.checks import SignalWarning
 from identification.errors import MlidError
 from mlid.cli import compare, design, experiment, fit, identify, reproduce, simulate, train
-from mlid.cli.common import finite_float, positive_int
+from mlid.cli.common import finite_float, nonneg_int, positive_int
 
 __all__ = ["build_parser", "main"]
 
@@ -34,7 +39,7 @@ def _add_simulate_arguments(p: argparse.ArgumentParser) -> None:
     from mlid.cli.train import add_agent_arguments
 
     p.add_argument("--runs", type=positive_int, default=1, help="number of runs (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="remnant seed (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="remnant seed (default 0)")
     p.add_argument(
         "--remnant-ratio",
         type=finite_float,
@@ -60,7 +65,7 @@ def _add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 
 def _add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=10_000, help="runs (default 10000, as the paper)")
-    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="study seed (default 0)")
     p.add_argument(
         "--remnant-ratio", type=finite_float, default=0.1, help="var(n)/var(u) (default 0.1)"
     )
@@ -143,6 +148,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A value that starts with '-' and a digit and holds a ',' (``--omega -1,10,50``): argparse
+#: would take it for an option and say only "expected one argument".
+_NEGATIVE_LIST = re.compile(r"^-[\d.]+,")
+
+
+def _joined_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--opt -1,2`` written ``--opt=-1,2``, so the option's own check names it."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+def _show_warning(shown: Any) -> Any:
+    """``warnings.showwarning`` printing a :class:`SignalWarning` as ``mlid: warning: ...``."""
+
+    def show(message: Any, category: type, *rest: Any, **kwargs: Any) -> None:
+        if issubclass(category, SignalWarning):
+            print(f"mlid: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        else:
+            shown(message, category, *rest, **kwargs)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mlid`` console script.
 
@@ -162,11 +195,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         With status 2 and the one line ``mlid: error: <message>`` on stderr for a bad
         command line (``argparse``) or a project error (:class:`MlidError`). Any other
         exception propagates with its traceback.
+
+    Notes
+    -----
+    A value after an option that starts with ``-`` and a digit and holds a comma
+    (``--omega -1,10,50``) is given to that option, whose own check then names what is wrong
+    (argparse alone takes it for an option). An implausible recording
+    (:class:`~identification.checks.SignalWarning`: angles that look like degrees, a very
+    short sample time) is printed as one line ``mlid: warning: <message>``.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_joined_values(sys.argv[1:] if argv is None else argv))
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", SignalWarning)  # every file's, every time
+            warnings.showwarning = _show_warning(warnings.showwarning)
+            return int(args.func(args))
     except MlidError as exc:
         message = " ".join(str(exc).split())  # one line, whatever the message holds
         parser.exit(2, f"mlid: error: {message}\n")

@@ -21,6 +21,7 @@ __all__ = [
     "finite_float",
     "in_path",
     "nonneg_float",
+    "nonneg_int",
     "out_dir",
     "out_path",
     "parse_arx_orders",
@@ -206,6 +207,23 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    """An integer >= 0, e.g. a seed (an ``argparse`` type: argparse names the option).
+
+    Parameters
+    ----------
+    text : str
+        The argument as given.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {value}")
     return value
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.rl import ALGORITHMS, PRETRAINED
-from mlid.cli.common import CliError, nonneg_float, out_path, positive_int
+from mlid.cli.common import CliError, nonneg_float, nonneg_int, out_path, positive_int
 
 __all__ = ["add_agent_arguments", "add_train_arguments", "run_simulate_agent", "run_train"]
 
@@ -39,7 +39,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--timesteps", type=positive_int, default=200_000, help="env steps (default 200000)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="seed (default 0)")
     parser.add_argument(
         "--motion-cues", action="store_true", help="observe roll rate and roll acceleration"
     )

@@ -170,6 +170,7 @@ def _array_sets(draw: Any) -> tuple[dict[str, Any], int]:
     return data, samples
 
 
+@pytest.mark.filterwarnings("ignore::identification.checks.SignalWarning")  # random angles
 @FAST
 @given(drawn=_array_sets())
 def test_from_arrays_builds_or_refuses(drawn: tuple[dict[str, Any], int]) -> None:
