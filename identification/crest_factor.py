@@ -99,18 +99,18 @@ def low_crest_phases(
     amplitude: ArrayLike,
     rng: np.random.Generator,
     *,
-    starts: int = 8,
+    starts: int = 16,
     iterations: int = 100,
     clip: float = 0.9,
 ) -> NDArray[np.float64]:
     """Phases [rad] that give a low crest factor, by clipping iterations from several starts.
 
-    Each start (Schroeder's phases and ``starts - 1`` uniform random sets from ``rng``) is
-    improved by the time-frequency swapping of Van der Ouderaa, Schoukens and Renneboog
-    (IEEE Trans. Instrum. Meas. 37, 1988): clip the signal of one period at ``clip`` times its
-    peak, take the phases of the clipped signal's DFT at the lines, keep the amplitudes,
-    repeat. The best phases seen (lowest peak on a grid of 16 points per period of the
-    highest line) are returned; the same ``rng`` state gives the same phases.
+    Each start (Schroeder's phases, zero phases, and ``starts - 2`` uniform random sets from
+    ``rng``) is improved by the time-frequency swapping of Van der Ouderaa, Schoukens and
+    Renneboog (IEEE Trans. Instrum. Meas. 37, 1988): clip the signal of one period at
+    ``clip`` times its peak, take the phases of the clipped signal's DFT at the lines, keep
+    the amplitudes, repeat. The best phases seen (lowest peak on a grid of 16 points per
+    period of the highest line) are returned; the same ``rng`` state gives the same phases.
 
     Parameters
     ----------
@@ -130,9 +130,9 @@ def low_crest_phases(
     k = np.asarray(k, dtype=np.int64)
     a = np.asarray(amplitude, dtype=float)
     n = _grid_size(int(k.max()), _COARSE)
-    phase = np.vstack(
-        [schroeder_phases(a), rng.uniform(0.0, 2.0 * np.pi, size=(max(1, starts) - 1, a.size))]
-    )
+    fixed = np.vstack([schroeder_phases(a), np.zeros(a.size)])[: max(1, starts)]
+    drawn = rng.uniform(0.0, 2.0 * np.pi, size=(max(0, starts - 2), a.size))
+    phase = np.vstack([fixed, drawn])
     x = _synthesise(k, a, phase, n)
     best_peak = np.abs(x).max(axis=-1)
     best = phase.copy()

@@ -468,7 +468,7 @@ def design_forcing(
     Kc: float = KC_DEFAULT,
     phases: str = "low-crest",
     seed: int = 0,
-    starts: int = 8,
+    starts: int = 16,
     iterations: int = 100,
     arx_rate: float | str | None = None,
     recipe: IdentificationSettings | None = None,

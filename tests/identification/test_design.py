@@ -85,17 +85,18 @@ def test_stated_crest_factor_is_that_of_the_time_signal(design) -> None:
 
 
 def test_low_crest_phases_beat_the_papers_zero_phases(design) -> None:
-    # Measured on this design (seed 0): target 2.00 vs 2.53, disturbance 2.67 vs 2.88 with
-    # zero phases. The search keeps Schroeder's phases as one start, so its peak on the
-    # search grid is never above theirs.
+    # Schroeder's and the paper's zero phases are two of the search's starts, so its peak on
+    # the search grid is never above theirs; the fine grid's crest factor can differ from the
+    # search grid's by (pi/16)^2/2 = 1.9 %, hence the factor 1.02.
     zero = design_forcing(phases="zero")
     schroeder = design_forcing(phases="schroeder")
-    assert design.crest_factor_target < zero.crest_factor_target
+    for other in (zero, schroeder):
+        assert design.crest_factor_target <= 1.02 * other.crest_factor_target
+        assert design.crest_factor_disturbance <= 1.02 * other.crest_factor_disturbance
+    # Measured on this design (seed 0): target 2.00 (zero phases 2.29, Schroeder 2.61),
+    # disturbance 2.63 (2.67, 3.35): lower than both.
+    assert design.crest_factor_target < min(zero.crest_factor_target, schroeder.crest_factor_target)
     assert design.crest_factor_disturbance < zero.crest_factor_disturbance
-    # 2 %: the search grid (16 points per period of the top line) can miss a peak by
-    # (pi/16)^2/2 = 1.9 % of it.
-    assert design.crest_factor_target <= 1.02 * schroeder.crest_factor_target
-    assert design.crest_factor_disturbance <= 1.02 * schroeder.crest_factor_disturbance
 
 
 def test_reproducible_with_the_seed(design) -> None:
