@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -63,23 +63,46 @@ class ArxResult:
         On the dense grid when the recipe asks.
     model : ArxModel
         The (batch) model at the working rate.
-    episode : Episode
-        The signals the model was fitted to (resampled).
+    signals : dict of str to ndarray
+        ``u``, ``e``, ``x`` (runs, samples) the model was fitted to (at the working rate).
+    dt : float
+        The working sample time [s].
     structure : StructureChoice or None
         How the orders were chosen (``None`` when fixed or given).
     stable : ndarray of bool
         Per run.
     vaf_percent : ndarray
         VAF of the simulated output per run (Eq. A3), ``-inf`` where it diverged.
+    source : Episode or None
+        The episode identified (at the recorded rate); :attr:`episode` resamples it.
     """
 
     estimate: FrequencyResponseEstimate
     dense: FrequencyResponseEstimate | None
     model: Any
-    episode: Episode
+    signals: dict[str, NDArray[np.float64]]
+    dt: float
     structure: StructureChoice | None
     stable: NDArray[np.bool_]
     vaf_percent: NDArray[np.float64]
+    source: Episode | None = None
+
+    @property
+    def episode(self) -> Episode:
+        """The whole identified episode at the working rate, through the recipe's filter
+        (computed on demand: the ARX step itself resamples only ``u``, ``e``, ``x``)."""
+        from identification.preprocessing import resample_episode
+
+        if self.source is None:
+            raise InputError("this ARX result keeps no source episode")
+        if abs(self.source.dt - self.dt) < 1e-12:
+            return self.source
+        return resample_episode(
+            self.source,
+            1.0 / self.dt,
+            max_input_omega=float(self.estimate.omega.max()),
+            cutoff=self.estimate.settings["recipe"]["anti_alias_cutoff"],
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,25 +225,21 @@ def arx_estimate(
         the recipe's fixed orders, else :func:`select_structure`.
     """
     from identification.arx import arx_fit, simulated_vaf
-    from identification.preprocessing import resample_episode
 
     w = np.asarray(omega, dtype=float)
     rate = working_rate(episode, band, recipe)
-    ep = episode
-    if abs(rate * episode.dt - 1.0) > 1e-9:
-        ep = resample_episode(episode, rate, max_input_omega=band, cutoff=recipe.anti_alias_cutoff)
-    stacked = ep.stacked()
-    u, e, x = stacked.u, stacked.e, stacked.x
-    structure, orders = _structure(u, e, x, ep.dt, recipe, orders)
+    sig, dt = _working_signals(episode, rate, band, recipe.anti_alias_cutoff)
+    u, e, x = sig["u"], sig["e"], sig["x"]
+    structure, orders = _structure(u, e, x, dt, recipe, orders)
     if structure is not None and structure.pooling == "per-run" and u.shape[0] > 1:
-        models = [arx_fit(u[i], e[i], x[i], ep.dt, structure.orders[i]) for i in range(u.shape[0])]
+        models = [arx_fit(u[i], e[i], x[i], dt, structure.orders[i]) for i in range(u.shape[0])]
         parts = [_one_fit(m, w, u[i], e[i], x[i]) for i, m in enumerate(models)]
         fits = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         model: Any = models
         order_record: Any = [ArxOrders(*o).to_dict() for o in structure.orders]
     else:
         chosen = tuple(orders) if orders is not None else tuple(structure.pooled_orders)
-        model = arx_fit(u, e, x, ep.dt, chosen)
+        model = arx_fit(u, e, x, dt, chosen)
         fits = _one_fit(model, w, u, e, x)
         order_record = ArxOrders(*chosen).to_dict()
     stable = np.atleast_1d(fits.pop("stable"))
@@ -231,9 +250,9 @@ def arx_estimate(
         "recipe": recipe.to_dict(),
         "recipe_key": recipe.key(),
         "rate_hz": rate,
-        "dt": ep.dt,
+        "dt": dt,
         "dt_original": episode.dt,
-        "anti_alias_cutoff": recipe.anti_alias_cutoff if ep is not episode else None,
+        "anti_alias_cutoff": recipe.anti_alias_cutoff if dt != episode.dt else None,
         "orders": order_record,
         "structure": None if structure is None else structure.to_dict(),
         "stable": squeeze(stable).tolist() if not one else bool(stable[0]),
@@ -253,18 +272,34 @@ def arx_estimate(
     est = _mark(est, ~stable, "unstable")
     dense = None
     if recipe.frequencies == "dense":
-        hi = 0.95 * np.pi / ep.dt
+        hi = 0.95 * np.pi / dt
         wd = np.logspace(np.log10(recipe.dense_low), np.log10(hi), recipe.dense_points)
         dense = _dense(model, wd, est, squeeze, stable)
     return ArxResult(
         estimate=est,
         dense=dense,
         model=model,
-        episode=ep,
+        signals=sig,
+        dt=dt,
         structure=structure,
         stable=stable,
         vaf_percent=vaf,
+        source=episode,
     )
+
+
+def _working_signals(
+    episode: Episode, rate: float, band: float, cutoff: float
+) -> tuple[dict[str, NDArray[np.float64]], float]:
+    """``u``, ``e``, ``x`` as (runs, samples) at ``rate`` [Hz] (only these are resampled)."""
+    from identification.preprocessing import resample_named
+
+    st = episode.stacked()
+    sig = {"u": st.u, "e": st.e, "x": st.x}
+    if abs(rate * episode.dt - 1.0) <= 1e-9:
+        return sig, episode.dt
+    low, dt, _ = resample_named(episode, rate, sig, max_input_omega=band, cutoff=cutoff)
+    return low, dt
 
 
 def _structure(
@@ -331,15 +366,13 @@ def choose_structure(episode: Episode, recipe: IdentificationSettings) -> Struct
     recipe : IdentificationSettings
     """
     from identification.input_lines import input_frequencies
-    from identification.preprocessing import resample_episode
 
     band = float(input_frequencies(episode.ft, episode.fd, episode.dt).omega.max())
     rate = working_rate(episode, band, recipe)
-    ep = episode
-    if abs(rate * episode.dt - 1.0) > 1e-9:
-        ep = resample_episode(episode, rate, max_input_omega=band, cutoff=recipe.anti_alias_cutoff)
-    st = ep.stacked()
-    structure, _ = _structure(st.u, st.e, st.x, ep.dt, recipe.replace(arx_orders=None), None)
+    sig, dt = _working_signals(episode, rate, band, recipe.anti_alias_cutoff)
+    structure, _ = _structure(
+        sig["u"], sig["e"], sig["x"], dt, recipe.replace(arx_orders=None), None
+    )
     assert structure is not None
     return structure
 
@@ -494,8 +527,7 @@ def cross_validation_vaf(
     """
     from identification.arx import simulated_vaf
 
-    target = arx.episode if other is None else _like(other, arx)
-    st = target.stacked()
+    st = _Signals(**(arx.signals if other is None else _like(other, arx)))
     models = arx.model if isinstance(arx.model, list) else None
     n = arx.stable.size
     m = st.u.shape[0]
@@ -519,20 +551,17 @@ def cross_validation_vaf(
     return out
 
 
-def _like(other: Episode, arx: ArxResult) -> Episode:
-    """``other`` at the model's rate, through the recipe's filter."""
-    from identification.preprocessing import resample_episode
+class _Signals(NamedTuple):
+    u: NDArray[np.float64]
+    e: NDArray[np.float64]
+    x: NDArray[np.float64]
 
+
+def _like(other: Episode, arx: ArxResult) -> dict[str, NDArray[np.float64]]:
+    """``other``'s ``u``, ``e``, ``x`` at the model's rate, through the recipe's filter."""
     rec = arx.estimate.settings["recipe"]
-    dt = arx.episode.dt
-    if abs(other.dt - dt) < 1e-12:
-        return other
-    return resample_episode(
-        other,
-        1.0 / dt,
-        max_input_omega=float(arx.estimate.omega.max()),
-        cutoff=rec["anti_alias_cutoff"],
-    )
+    band = float(arx.estimate.omega.max())
+    return _working_signals(other, 1.0 / arx.dt, band, rec["anti_alias_cutoff"])[0]
 
 
 def save_identification(result: Identification, path: str | Path) -> Path:

@@ -38,6 +38,7 @@ __all__ = [
     "input_omega",
     "prepare_episode",
     "resample_episode",
+    "resample_named",
     "resample_signals",
 ]
 
@@ -178,25 +179,16 @@ def resample_episode(
     """
     if not isinstance(episode, Episode):
         raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
-    rate = _check_rate(rate)
-    band = _input_band(episode, max_input_omega)
-    nyquist = np.pi * rate
-    if nyquist < band:
-        raise InputError(
-            f"resampling to {rate} Hz puts the Nyquist frequency at {nyquist:.2f} rad/s, below "
-            f"the highest input frequency {band:.2f} rad/s; use a rate of at least "
-            f"{band / np.pi:.2f} Hz"
-        )
-    if Fraction(rate * episode.dt).limit_denominator(1000) == 1:
+    if Fraction(_check_rate(rate) * episode.dt).limit_denominator(1000) == 1:
+        _checked_band(episode, float(rate), max_input_omega)
         return episode
-    if rate * episode.dt > 1:
-        raise InputError(
-            f"resampling to {rate:g} Hz is above the recorded rate {1 / episode.dt:g} Hz; "
-            "upsampling adds no information and only moves the ARX model's noise band, so it "
-            "is refused: use a rate at or below the recorded one"
-        )
-    sig, dt_new, first = resample_signals(
-        episode.signals(), episode.dt, rate, trim=trim, cutoff=cutoff
+    sig, dt_new, first = resample_named(
+        episode,
+        rate,
+        episode.signals(),
+        max_input_omega=max_input_omega,
+        trim=trim,
+        cutoff=cutoff,
     )
     n_new = next(iter(sig.values())).shape[-1]
     t = episode.t[0] + dt_new * np.arange(first, first + n_new)
@@ -255,6 +247,61 @@ def check_cutoff(cutoff: Any) -> float:
             f"at or above it); got {cutoff}"
         )
     return float(cutoff)
+
+
+def _checked_band(episode: Episode, rate: float, max_input_omega: float | None) -> float:
+    band = _input_band(episode, max_input_omega)
+    nyquist = np.pi * rate
+    if nyquist < band:
+        raise InputError(
+            f"resampling to {rate} Hz puts the Nyquist frequency at {nyquist:.2f} rad/s, below "
+            f"the highest input frequency {band:.2f} rad/s; use a rate of at least "
+            f"{band / np.pi:.2f} Hz"
+        )
+    return band
+
+
+def resample_named(
+    episode: Episode,
+    rate: float,
+    signals: dict[str, NDArray[np.float64]],
+    *,
+    max_input_omega: float | None = None,
+    trim: bool = True,
+    cutoff: float = 1.0,
+) -> tuple[dict[str, NDArray[np.float64]], float, int]:
+    """:func:`resample_episode`'s checks, then :func:`resample_signals` of ``signals`` only.
+
+    For callers that need a few of the episode's signals at the new rate (the ARX step
+    resamples ``u``, ``e``, ``x``; the forcing functions are not needed there).
+
+    Parameters
+    ----------
+    episode : Episode
+        The record the signals belong to (its rate, input band and forcing functions).
+    rate : float
+        New sample rate [Hz].
+    signals : dict of str to ndarray
+        The signals to resample, ``(..., samples)`` at ``episode.dt``.
+    max_input_omega, trim, cutoff
+        As for :func:`resample_episode`.
+
+    Returns
+    -------
+    signals, dt_new, first
+        As :func:`resample_signals`.
+    """
+    if not isinstance(episode, Episode):
+        raise TypeError(f"episode must be an Episode; got {type(episode).__name__}")
+    rate = _check_rate(rate)
+    _checked_band(episode, rate, max_input_omega)
+    if rate * episode.dt > 1 + 1e-12:
+        raise InputError(
+            f"resampling to {rate:g} Hz is above the recorded rate {1 / episode.dt:g} Hz; "
+            "upsampling adds no information and only moves the ARX model's noise band, so it "
+            "is refused: use a rate at or below the recorded one"
+        )
+    return resample_signals(signals, episode.dt, rate, trim=trim, cutoff=cutoff)
 
 
 def resample_signals(

@@ -39,6 +39,7 @@ from identification.episode import Episode
 from identification.errors import MlidError
 from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import PilotModelParameters, hc_frf
+from identification.recipe import IdentificationSettings
 from mlid.study.results import (
     RESPONSES,
     RUN_STATUS,
@@ -141,8 +142,10 @@ def process_chunk(
     with clock("simulate"):
         ep = _simulate(settings, index)
 
+    recipe = settings.identification_settings()
+
     def identify(sub: Episode) -> _Identified:
-        return _identify_and_fit(sub, settings.arx_rate, arx_orders, clock)
+        return _identify_and_fit(sub, recipe, arx_orders, clock)
 
     done, alive, failures = _identify_surviving(ep, identify, index)
     with clock("metrics"):
@@ -170,40 +173,39 @@ def _simulate(settings: StudySettings, index: int) -> Episode:
     )
 
 
-def _identify_fc(ep: Episode) -> FrequencyResponseEstimate:
-    """FC, Eqs. (1)-(11), at the detected input frequencies.
+def _identify_fc(ep: Episode, recipe: IdentificationSettings) -> FrequencyResponseEstimate:
+    """FC, Eqs. (1)-(11), at the detected input frequencies, by the study's recipe.
 
     sigma of |H| for both methods: Eqs. (5), (7) as printed are the variance of the complex
-    FC estimate (about twice that of |H|); "circular" takes the |H| share, the quantity
-    Eq. (16) gives for ARX, so WMSE, SMV, Fig. 9 and the fit weights compare like with like.
+    FC estimate (about twice that of |H|); the recipes' "circular" takes the |H| share, the
+    quantity Eq. (16) gives for ARX, so WMSE, SMV, Fig. 9 and the fit weights compare like
+    with like.
     """
-    from identification.fourier import fc_identify
+    from identification.pipeline import fc_estimate
 
-    return fc_identify(ep, magnitude_variance="circular")
+    return fc_estimate(ep, recipe)
 
 
 def _identify_arx(
-    ep: Episode, omega: NDArray[np.float64], rate: float, orders: Sequence[int]
+    ep: Episode, omega: NDArray[np.float64], recipe: IdentificationSettings, orders: Sequence[int]
 ) -> tuple[FrequencyResponseEstimate, Any, dict[str, NDArray[np.complex128]]]:
-    """ARX: resample ``u``, ``e``, ``x`` (Sec. IV.D), one batched least-squares fit with the
-    held orders; FRFs with their std (Eqs. 13-18) at ``omega``, FRFs on the dense grid."""
-    from identification.arx import arx_fit, resample_signals
+    """ARX by the study's recipe (:func:`identification.pipeline.arx_estimate`: resampling of
+    Sec. IV.D, one batched least-squares fit with the held orders, FRFs with their std, Eqs.
+    13-18, at ``omega``), and the FRFs on the dense grid."""
+    from identification.pipeline import arx_estimate
 
-    low, dt_low, _ = resample_signals({"u": ep.u, "e": ep.e, "x": ep.x}, ep.dt, rate)
-    model = arx_fit(low["u"], low["e"], low["x"], dt_low, tuple(orders))
-    arx_pe, arx_px = model.frf(omega)
-    est = FrequencyResponseEstimate(
-        omega=omega, Hpe=arx_pe, Hpx=arx_px, method="arx", **model.frf_std(omega)
-    )
-    dense_pe, dense_px = model.frf(DENSE_OMEGA)
-    return est, model, {"Hpe": dense_pe, "Hpx": dense_px}
+    arx = arx_estimate(ep, omega, recipe, band=float(omega.max()), orders=tuple(orders))
+    dense_pe, dense_px = arx.model.frf(DENSE_OMEGA)
+    return arx.estimate, arx.model, {"Hpe": dense_pe, "Hpx": dense_px}
 
 
-def _fit(est: FrequencyResponseEstimate) -> Any:
+def _fit(est: FrequencyResponseEstimate, recipe: IdentificationSettings) -> Any:
     """The pilot model fitted to every run of ``est``, weighted by its std of ``|H|``."""
     from identification.fit import fit_pilot_model_batch
 
-    return fit_pilot_model_batch(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
+    return fit_pilot_model_batch(
+        est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx, settings=recipe.fit
+    )
 
 
 def _stage(reason: str, call: Callable[..., Any], *args: Any) -> Any:
@@ -215,15 +217,17 @@ def _stage(reason: str, call: Callable[..., Any], *args: Any) -> Any:
 
 
 def _identify_and_fit(
-    ep: Episode, rate: float, orders: Sequence[int], clock: _StageClock
+    ep: Episode, recipe: IdentificationSettings, orders: Sequence[int], clock: _StageClock
 ) -> _Identified:
-    """FC and ARX identifications of ``ep``'s runs and the fits to both (batched)."""
+    """FC and ARX identifications of ``ep``'s runs by the recipe and the fits to both."""
     with clock("fc"):
-        fc = _stage("fc identification", _identify_fc, ep)
+        fc = _stage("fc identification", _identify_fc, ep, recipe)
     with clock("arx"):
-        arx, model, dense = _stage("arx identification", _identify_arx, ep, fc.omega, rate, orders)
+        arx, model, dense = _stage(
+            "arx identification", _identify_arx, ep, fc.omega, recipe, orders
+        )
     with clock("fit"):
-        fits = {m: _stage(f"{m} fit", _fit, e) for m, e in (("fc", fc), ("arx", arx))}
+        fits = {m: _stage(f"{m} fit", _fit, e, recipe) for m, e in (("fc", fc), ("arx", arx))}
     return _Identified({"fc": fc, "arx": arx}, fits, model, dense)
 
 

@@ -41,11 +41,11 @@ _ARX = chunk_module._identify_arx
 def _singular_fc_in(bad: set[int]):
     """``_identify_fc`` that raises the FC method's own error for an episode holding ``bad``."""
 
-    def identify(ep):
+    def identify(ep, *args):
         hit = bad & set(ep.metadata["study_runs"])
         if hit:
             raise SingularEquationsError(f"the FC equations are singular in run(s) {sorted(hit)}")
-        return _FC(ep)
+        return _FC(ep, *args)
 
     return identify
 
@@ -116,10 +116,10 @@ def test_several_failed_runs(monkeypatch, clean) -> None:
 
 
 def test_a_failure_no_single_run_shows_fails_the_chunk(monkeypatch) -> None:
-    def only_in_large_batches(ep):
+    def only_in_large_batches(ep, *args):
         if ep.n_runs > 6:
             raise SingularEquationsError("singular for more than 6 runs")
-        return _FC(ep)
+        return _FC(ep, *args)
 
     monkeypatch.setattr(chunk_module, "_identify_fc", only_in_large_batches)
     with pytest.raises(SingularEquationsError, match="more than 6 runs"):
