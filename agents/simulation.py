@@ -21,6 +21,11 @@ model (Sec. V.A of the seed paper), built on two facts of the linear loop:
   pilot control signal u"), so every run has exactly ``var(n) / var(u) = r``. The test suite
   checks that the superposed signals equal a literal flight of the same run to rounding error.
 
+**Conditions.** The task's scale factors, plant, motion gain and washout are flown; the
+episode holds the flown (scaled) forcing functions and ``metadata["task"]``. ``Hpx`` is on
+the aircraft's roll ``x``: the vestibular path acts on the felt motion, so the identified
+``Hpx`` is :func:`agents.closed_loop.effective_hpx` (a fitted ``Km`` is ``motion_gain Km``).
+
 Lead times derived from ``T`` (the remnant flight's settling, :func:`noise_settle_time`, and
 the impulse-response length of :func:`ensemble_remnant_gain`) are rounded up to whole
 multiples of :data:`LEAD_TIME_STEP` (10 s); for Table 1 that gives the 20 s and 60 s these
@@ -149,8 +154,8 @@ def record(
     return Episode(
         t=task.dt * np.arange(nm),
         dt=task.dt,
-        target=_window_multisine(task.target, t0),
-        disturbance=_window_multisine(task.disturbance, t0),
+        target=_window_multisine(task.target_forcing, t0),
+        disturbance=_window_multisine(task.disturbance_forcing, t0),
         metadata=metadata or {},
         **out,
     )
@@ -186,7 +191,7 @@ def steady_state_run_in(
         The run-in [s]: 8.08 s + 2 x 81.92 s for Table 1 and the paper's task
         (``T = 5.86`` s needs 121 s).
     """
-    need = -np.log(tolerance) * slowest_time_constant(params, task.Kc)
+    need = -np.log(tolerance) * slowest_time_constant(params, task=task)
     periods = max(0, int(np.ceil((need - task.run_in) / task.target.period)))
     return task.run_in + periods * task.target.period
 
@@ -219,7 +224,7 @@ def noise_settle_time(
         The extra settling [s]: 20 s for Table 1 and the paper's 8.08 s run-in (27.0 s are
         needed in all).
     """
-    need = -np.log(tolerance) / 2 * slowest_time_constant(params, task.Kc)
+    need = -np.log(tolerance) / 2 * slowest_time_constant(params, task=task)
     return _round_up(need - task.run_in)
 
 
@@ -341,7 +346,7 @@ def ensemble_remnant_gain(
     RemnantRatioError
         If ``r`` is beyond ``E var(n) / E var(u_n)`` (``definition="n"``).
     """
-    length = _round_up(_IMPULSE_TIME_CONSTANTS * slowest_time_constant(pilot.params, task.Kc))
+    length = _round_up(_IMPULSE_TIME_CONSTANTS * slowest_time_constant(pilot.params, task=task))
     b_f, a_f = remnant_filter(task.dt)
     steps = round(length / task.dt)
     impulse = np.zeros(steps)
@@ -463,7 +468,8 @@ def iter_pilot_model_chunks(
         Pilot parameters (Table 1).
     task : TrackingTask, optional
         The condition; the paper's by default, with ``motion_cues=True`` forced (the
-        vestibular path needs the roll rate).
+        vestibular path needs the roll rate); all its conditions are flown (module
+        docstring: ``Hpx`` on ``x`` is :func:`agents.closed_loop.effective_hpx`).
     remnant_ratio : float
         Remnant power ratio ``r`` over the measurement window, in [0, 0.9]; see
         ``remnant_definition``.
@@ -511,6 +517,7 @@ def iter_pilot_model_chunks(
         "remnant_definition": remnant_definition,
         "run_in": task.run_in,
         "dt": task.dt,
+        "task": task.to_dict(),
     }
     nm = task.measurement_steps
     g_common = None

@@ -93,9 +93,12 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     | .   | roll rate ``p``        | rad/s   | ``motion_cues=True``  |
     | .   | roll acceleration      | rad/s^2 | ``motion_cues=True``  |
 
-    The motion cues are what the vestibular system receives: the physical roll rate at the
-    sample instant and the roll acceleration ``Kc (u + fd)`` acting over the last sample
-    interval (the semicircular-canal dynamics ``Hv`` belong to the pilot, not the display).
+    The motion cues are what the vestibular system receives: the *felt* roll rate at the
+    sample instant and the felt roll acceleration over the last sample interval (the
+    semicircular-canal dynamics ``Hv`` belong to the pilot, not the display). With full
+    motion (``motion_gain=1``, no ``washout``) they are the aircraft's: its roll rate and
+    ``Kc (u + fd)`` for ``Hc = Kc / s^2``; otherwise ``motion_gain W(s)`` times those
+    (:mod:`mlid_env.motion`). The recorded ``x`` is always the aircraft's roll.
 
     ## Rewards
 
@@ -119,6 +122,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     ``gymnasium.make("mlid/RollTracking-v0", motion_cues=False, error_rate=False,
     control_weight=0.0, max_control=2.0, random_phases=False, run_in=8.08,
     measurement_time=None, target=None, disturbance=None, dt=0.01, Kc=4.0,
+    target_scale=1.0, disturbance_scale=1.0, motion_gain=1.0, washout=None, plant=None,
     render_mode=None)``; see :class:`~mlid_env.task.TrackingTask` for each. ``reset`` accepts
     ``options`` with ``target``, ``disturbance`` (:class:`~identification.multisine.Multisine`),
     ``run_in``, ``measurement_time`` [s] and ``random_phases`` (bool).
@@ -163,7 +167,10 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._x = 0.0
         self._p = 0.0
         self._acc = 0.0
-        self._plant = task.plant()
+        self._plant = task.discrete_plant()
+        self._motion = task.discrete_motion()
+        self._cue: tuple = ()
+        self._felt = (0.0, 0.0)
         self._ft: list[float] = []
         self._fd: list[float] = []
         self._ft_rate: list[float] = []
@@ -199,13 +206,17 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
             )
         self._episode_task = task
         t = task.time()
-        self._ft = task.target(t).tolist()
-        self._fd = task.disturbance(t).tolist()
-        self._ft_rate = task.target.derivative(t).tolist() if task.error_rate else []
+        target, disturbance = task.target_forcing, task.disturbance_forcing
+        self._ft = target(t).tolist()
+        self._fd = disturbance(t).tolist()
+        self._ft_rate = target.derivative(t).tolist() if task.error_rate else []
         self._k = 0
         self._x = self._p = self._acc = 0.0
-        self._plant = task.plant()
-        return self._obs(), {"t": 0.0, "target": task.target, "disturbance": task.disturbance}
+        self._plant = task.discrete_plant()
+        self._motion = task.discrete_motion()
+        self._cue = self._motion.initial_state(0.0)
+        self._felt = (0.0, 0.0)
+        return self._obs(), {"t": 0.0, "target": target, "disturbance": disturbance}
 
     def step(
         self, action: Any
@@ -232,7 +243,11 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         u = task.max_control * min(max(float(a[0]), -1.0), 1.0)
         ft, fd, x = self._ft[k], self._fd[k], self._x
         e = ft - x
-        self._x, self._p, self._acc = self._plant.step(x, self._p, u + fd)
+        w = u + fd
+        self._x, self._p, self._acc = self._plant.step(x, self._p, w)
+        if task.motion_cues:
+            self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
+            self._felt = (felt[0], felt[1])
         self._k = k + 1
         obs = self._obs()
         e_next = obs[0]
@@ -266,5 +281,5 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         if task.error_rate:
             obs.append(self._ft_rate[k] - self._p)
         if task.motion_cues:
-            obs += [self._p, self._acc]
+            obs += list(self._felt)
         return np.array(obs)

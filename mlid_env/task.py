@@ -4,8 +4,17 @@
 functions, run-in and measurement lengths, observation layout) and validates it once, so that
 :class:`~mlid_env.roll_tracking.RollTrackingEnv` and
 :class:`~mlid_env.vector.RollTrackingVectorEnv` fly exactly the same loop;
-:meth:`TrackingTask.plant` is the plant both step (:class:`~mlid_env.plant.DoubleIntegrator`,
-the exact zero-order-hold discretisation of ``Hc = Kc / s^2``).
+:meth:`TrackingTask.discrete_plant` is the plant both step (the exact zero-order-hold
+discretisation of ``task.plant``, ``Hc = Kc / s^2`` by default) and
+:meth:`TrackingTask.discrete_motion` the motion the pilot feels.
+
+The conditions of an experiment (Sec. VI of Nieuwenhuizen et al. (2008)) are fields of the
+task: scale factors of the forcing functions (the disturbance task is ``target_scale=0.5``,
+the target task ``disturbance_scale=0.5``), a motion gain and an optional washout on the
+motion cues (:mod:`mlid_env.motion`), and the controlled element (:mod:`mlid_env.plant`).
+The recorded roll ``x`` is always the aircraft's; ``Hpx`` refers to it, so under reduced or
+filtered motion a pilot's identified ``Hpx`` is ``motion_gain W(j omega)`` times their
+response to the felt motion.
 """
 
 from __future__ import annotations
@@ -18,12 +27,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.checks import check_number
+from identification.errors import InputError
 from identification.multisine import Multisine
 from identification.pilot_model import KC_DEFAULT
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
-from mlid_env.plant import DoubleIntegrator
+from mlid_env.motion import DiscreteMotion, Washout
+from mlid_env.plant import PLANTS, DoubleIntegrator, Plant, plant_from_dict
 
-__all__ = ["MAX_DURATION", "PERIOD_RANGE", "RESET_OPTIONS", "TrackingTask"]
+__all__ = ["MAX_DURATION", "PERIOD_RANGE", "RESET_OPTIONS", "TaskError", "TrackingTask"]
+
+
+class TaskError(InputError):
+    """A condition of the task that cannot be flown (scale factors, motion, plant)."""
+
 
 #: Keys accepted in ``reset(options=...)`` and their expected types.
 RESET_OPTIONS: dict[str, tuple[type, ...]] = {
@@ -75,6 +91,27 @@ class TrackingTask:
     random_phases : bool
         Draw the forcing-function phases uniformly at every reset from the env's ``np_random``.
         The flags accept Python and numpy booleans (``np.bool_``).
+    target_scale, disturbance_scale : float
+        Factors [-], >= 0, on the amplitudes of ``target`` and ``disturbance``: the flown
+        forcing functions are :attr:`target_forcing` and :attr:`disturbance_forcing`
+        (Sec. VI: the disturbance task has ``target_scale=0.5``, the target task
+        ``disturbance_scale=0.5``).
+    motion_gain : float
+        Gain ``K_mot`` [-], >= 0, on the motion the pilot feels (1 full, 0.5 half, 0 none).
+    washout : Washout or None
+        High-pass motion filter ``W(s)`` on the felt motion (:mod:`mlid_env.motion`).
+    plant : DoubleIntegrator, Integrator, IntegratorLag or None
+        The controlled element (:mod:`mlid_env.plant`); ``None`` is
+        ``DoubleIntegrator(Kc)``. ``Kc`` is then the plant's gain: give it in one place
+        (``Kc`` with a plant of another gain is refused, except the default ``Kc``, which
+        takes the plant's, and the default plant, which takes ``Kc``).
+
+    Notes
+    -----
+    The ``motion_cues`` observation holds the *felt* motion, ``motion_gain W(s)`` times the
+    aircraft's roll rate and acceleration; the recorded ``x`` is the aircraft's roll, so the
+    pilot's state response ``Hpx`` (on ``x``, as the seed paper's) includes
+    ``motion_gain W(j omega)`` (:meth:`motion_frf`).
     """
 
     target: Multisine = PAPER_TARGET
@@ -88,6 +125,11 @@ class TrackingTask:
     control_weight: float = 0.0
     max_control: float = 2.0
     random_phases: bool = False
+    target_scale: float = 1.0
+    disturbance_scale: float = 1.0
+    motion_gain: float = 1.0
+    washout: Washout | None = None
+    plant: Plant | None = None
 
     def __post_init__(self) -> None:
         for name in ("target", "disturbance"):
@@ -162,6 +204,39 @@ class TrackingTask:
                 f"measurement_time {tm} s is not a whole number of samples of {self.dt} s"
             )
         object.__setattr__(self, "measurement_time", tm)
+        self._check_conditions()
+
+    def _check_conditions(self) -> None:
+        """Check the scale factors, the motion and the plant; reconcile ``Kc`` and ``plant``."""
+        for name in ("target_scale", "disturbance_scale", "motion_gain"):
+            value = check_number(name, getattr(self, name))
+            if value < 0:
+                raise TaskError(f"{name} must be >= 0 (1 leaves it as is); got {value:g}")
+            object.__setattr__(self, name, value)
+        if self.washout is not None and not isinstance(self.washout, Washout):
+            raise TaskError(
+                f"washout must be a mlid_env.motion.Washout or None; got "
+                f"{type(self.washout).__name__}"
+            )
+        plant = self.plant
+        if plant is None:
+            plant = DoubleIntegrator(self.Kc)
+        elif not isinstance(plant, tuple(PLANTS.values())):
+            raise TaskError(
+                "plant must be a mlid_env.plant DoubleIntegrator, Integrator or IntegratorLag; "
+                f"got {type(plant).__name__}"
+            )
+        elif plant.Kc != self.Kc:
+            if plant == DoubleIntegrator():
+                plant = DoubleIntegrator(self.Kc)  # the default plant takes Kc (replace(Kc=))
+            elif self.Kc == KC_DEFAULT:
+                object.__setattr__(self, "Kc", plant.Kc)
+            else:
+                raise TaskError(
+                    f"Kc={self.Kc:g} disagrees with the plant's gain ({plant!r}); give the gain "
+                    "in the plant only"
+                )
+        object.__setattr__(self, "plant", plant)
 
     # ------------------------------------------------------------ derived
     @property
@@ -189,9 +264,66 @@ class TrackingTask:
             names += ["roll_rate", "roll_acceleration"]
         return tuple(names)
 
-    def plant(self) -> DoubleIntegrator:
-        """The plant ``Hc = Kc / s^2`` discretised with a zero-order hold at ``dt``."""
-        return DoubleIntegrator(self.Kc, self.dt)
+    @property
+    def target_forcing(self) -> Multisine:
+        """The flown target ``ft`` [rad]: ``target`` scaled by ``target_scale``."""
+        return self.target if self.target_scale == 1.0 else self.target.scaled(self.target_scale)
+
+    @property
+    def disturbance_forcing(self) -> Multisine:
+        """The flown disturbance ``fd`` [control unit]: ``disturbance`` times
+        ``disturbance_scale``."""
+        if self.disturbance_scale == 1.0:
+            return self.disturbance
+        return self.disturbance.scaled(self.disturbance_scale)
+
+    def discrete_plant(self) -> Any:
+        """``plant`` discretised with a zero-order hold at ``dt`` (its stepper)."""
+        return self.plant.discretize(self.dt)  # type: ignore[union-attr]
+
+    def discrete_motion(self) -> DiscreteMotion:
+        """The felt motion (motion gain and washout) stepped with the plant at ``dt``."""
+        return DiscreteMotion.build(self.motion_gain, self.washout, self.plant, self.dt)
+
+    def motion_frf(self, omega: Any) -> NDArray[np.complex128]:
+        """Felt over aircraft motion, ``motion_gain W(j omega)`` [-] at ``omega`` [rad/s]."""
+        w = np.asarray(omega, dtype=float)
+        if self.washout is None:
+            return np.full(w.shape, self.motion_gain, dtype=complex)
+        return self.motion_gain * self.washout.frf(w)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every setting, JSON-ready: forcing functions as given, scales, motion, plant."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, (Multisine, Washout)) or f.name == "plant":
+                value = value.to_dict()
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrackingTask:
+        """Inverse of :meth:`to_dict` (any subset of the keys; the others default).
+
+        Raises
+        ------
+        TaskError
+            For unknown keys.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(d, dict) or set(d) - names:
+            unknown = sorted(set(d) - names) if isinstance(d, dict) else d
+            raise TaskError(f"unknown task setting(s) {unknown}; expected some of {sorted(names)}")
+        kwargs = dict(d)
+        for name in ("target", "disturbance"):
+            if isinstance(kwargs.get(name), dict):
+                kwargs[name] = Multisine.from_dict(kwargs[name])
+        if isinstance(kwargs.get("washout"), dict):
+            kwargs["washout"] = Washout.from_dict(kwargs["washout"])
+        if isinstance(kwargs.get("plant"), dict):
+            kwargs["plant"] = plant_from_dict(kwargs["plant"])
+        return cls(**kwargs)
 
     def time(self) -> NDArray[np.float64]:
         """Sample times of one episode [s], shape (total_steps + 1,), including the final state."""

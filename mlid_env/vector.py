@@ -98,7 +98,10 @@ class RollTrackingVectorEnv(VectorEnv):
         self._x = np.zeros(b)
         self._p = np.zeros(b)
         self._acc = np.zeros(b)
-        self._plant = task.plant()
+        self._plant = task.discrete_plant()
+        self._motion = task.discrete_motion()
+        self._cue: tuple = ()
+        self._felt = (self._p, self._acc)
         self._phases: tuple[NDArray, NDArray] | None = None
         self._run_rngs: list[np.random.Generator] | None = None
         self._ft_table: NDArray | None = None
@@ -149,10 +152,12 @@ class RollTrackingVectorEnv(VectorEnv):
         if task.random_phases:
             self._ft_table = self._fd_table = self._ftr_table = None
         else:
-            self._ft_table = task.target(t)
-            self._fd_table = task.disturbance(t)
-            self._ftr_table = task.target.derivative(t) if task.error_rate else None
-        self._plant = task.plant()
+            target = task.target_forcing
+            self._ft_table = target(t)
+            self._fd_table = task.disturbance_forcing(t)
+            self._ftr_table = target.derivative(t) if task.error_rate else None
+        self._plant = task.discrete_plant()
+        self._motion = task.discrete_motion()
         self._start()
         return self._obs(*self._forcing(0)), {}
 
@@ -179,6 +184,8 @@ class RollTrackingVectorEnv(VectorEnv):
         self._x = np.zeros(self.num_envs)
         self._p = np.zeros(self.num_envs)
         self._acc = np.zeros(self.num_envs)
+        self._cue = self._motion.initial_state(np.zeros(self.num_envs))
+        self._felt = (self._p, self._acc)
 
     def step(
         self, actions: Any
@@ -216,7 +223,11 @@ class RollTrackingVectorEnv(VectorEnv):
         ft, fd = self._forcing(k)
         x = self._x
         e = ft - x
-        self._x, self._p, self._acc = self._plant.step(x, self._p, u + fd)
+        w = u + fd
+        self._x, self._p, self._acc = self._plant.step(x, self._p, w)
+        if task.motion_cues:
+            self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
+            self._felt = (felt[0], felt[1])
         self._k = k + 1
         shape = (b,)
         info = {
@@ -254,8 +265,9 @@ class RollTrackingVectorEnv(VectorEnv):
             return float(self._ft_table[k]), float(self._fd_table[k])
         task = self._episode_task
         t = k * task.dt
-        ft = np.sin(t * task.target.omega + self._phases[0]) @ task.target.amplitude
-        fd = np.sin(t * task.disturbance.omega + self._phases[1]) @ task.disturbance.amplitude
+        target, disturbance = task.target_forcing, task.disturbance_forcing
+        ft = np.sin(t * target.omega + self._phases[0]) @ target.amplitude
+        fd = np.sin(t * disturbance.omega + self._phases[1]) @ disturbance.amplitude
         return ft, fd
 
     def _obs(self, ft: Any, fd: Any) -> NDArray[np.float64]:
@@ -270,12 +282,13 @@ class RollTrackingVectorEnv(VectorEnv):
                 assert self._ftr_table is not None
                 ftr: Any = float(self._ftr_table[k])
             else:
-                ftr = np.cos(k * task.dt * task.target.omega + self._phases[0]) @ (
-                    task.target.amplitude * task.target.omega
+                target = task.target_forcing
+                ftr = np.cos(k * task.dt * target.omega + self._phases[0]) @ (
+                    target.amplitude * target.omega
                 )
             np.subtract(ftr, self._p, out=obs[:, i])
             i += 1
         if task.motion_cues:
-            obs[:, i] = self._p
-            obs[:, i + 1] = self._acc
+            obs[:, i] = self._felt[0]
+            obs[:, i + 1] = self._felt[1]
         return obs

@@ -23,7 +23,7 @@ def test_step_is_scipys_zoh_equivalent() -> None:
     # writes them in closed form. Same numbers up to rounding (1e-15 relative).
     Kc, dt = 4.0, 0.01
     Phi, Gamma, *_ = scipy.signal.cont2discrete((A, _b(Kc), np.eye(2), np.zeros((2, 1))), dt)
-    plant = DoubleIntegrator(Kc, dt)
+    plant = DoubleIntegrator(Kc).discretize(dt)
     rng = np.random.default_rng(0)
     x, p, w = rng.normal(size=(3, 50))
     x_next, p_next, acc = plant.step(x, p, w)
@@ -74,6 +74,6 @@ def test_constant_input_from_rest_is_the_parabola() -> None:
 
 
 def test_task_builds_its_plant() -> None:
-    plant = TrackingTask(Kc=3.0, dt=0.02).plant()
-    assert plant == DoubleIntegrator(3.0, 0.02)
+    plant = TrackingTask(Kc=3.0, dt=0.02).discrete_plant()
+    assert plant == DoubleIntegrator(3.0).discretize(0.02)
     assert (plant.b_x, plant.b_p) == (3.0 * 0.02**2 / 2, 3.0 * 0.02)
