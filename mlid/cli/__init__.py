@@ -79,6 +79,11 @@ def _add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         help="comma-separated remnant ratios for Figs. 14-15, e.g. 0.05,0.1,0.2,0.3,0.4,0.5",
     )
     p.add_argument("--sweep-runs", type=positive_int, default=500, help="runs per sweep point")
+    p.add_argument(
+        "--recipe",
+        default="paper",
+        help="identification recipe: 'paper' (the study's, default), 'default' or a recipe .json",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars, no summary")
 
 

@@ -19,6 +19,39 @@ from mlid.cli.common import CliError
 __all__ = ["run_reproduce"]
 
 
+def _recipe(spec: str) -> tuple[Any, float]:
+    """``--recipe``: the recipe (a name, or its record for a file) and the study's ARX rate.
+
+    A study runs at one fixed rate: the recipe's, or for a recipe with the rate rule
+    (``"auto"``) the rule's rate for the study's records (100 Hz, 8192 samples, inputs to
+    :data:`identification.paper.PAPER_MAX_INPUT_OMEGA`: 10 Hz).
+    """
+    from identification.paper import PAPER_MAX_INPUT_OMEGA
+    from identification.preprocessing import auto_rate
+    from identification.recipe import RECIPES, RecipeError, load_recipe
+    from mlid.study.settings import STUDY_TASK
+
+    try:
+        recipe = load_recipe(spec)
+    except RecipeError as exc:
+        raise CliError(f"--recipe: {exc}") from None
+    rate = recipe.arx_rate
+    if rate == "auto":
+        n = round(STUDY_TASK.target.period / STUDY_TASK.dt)
+        fs = 1.0 / STUDY_TASK.dt
+        rate = auto_rate(
+            fs,
+            PAPER_MAX_INPUT_OMEGA,
+            n,
+            nyquist_ratio=recipe.rate_nyquist_ratio,
+            min_samples=recipe.rate_min_samples,
+        )
+    elif rate == "recorded":
+        rate = 1.0 / STUDY_TASK.dt
+    record: Any = spec if spec in RECIPES else recipe.to_dict()
+    return record, float(rate)
+
+
 def run_reproduce(args: argparse.Namespace) -> int:
     from mlid.study import StudyWarning
 
@@ -41,12 +74,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     from mlid.study import StudyError, StudySettings, run_study
 
     t0 = time.perf_counter()
+    recipe, arx_rate = _recipe(args.recipe)
     try:
         settings = StudySettings(
             runs=args.runs,
             seed=args.seed,
             remnant_ratio=args.remnant_ratio,
             chunk_size=args.chunk_size,
+            recipe=recipe,
+            arx_rate=arx_rate,
         )
     except StudyError as exc:
         raise CliError(str(exc)) from None
@@ -77,6 +113,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                 remnant_definition="contribution",
                 chunk_size=args.chunk_size,
                 arx_orders=result.arx_orders,
+                recipe=recipe,
+                arx_rate=arx_rate,
             )
             sweep.append((r, run_study(s_r, out / "sweep" / f"r{r:g}", progress=not args.quiet)))
     except StudyError as exc:

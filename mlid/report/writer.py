@@ -142,7 +142,9 @@ def _report_text(
         f"# Monte Carlo study of the seed paper, Sec. V ({result.runs.n_runs} runs)",
         "",
         f"Remnant ratio r = {s.remnant_ratio} (definition `{s.remnant_definition}`), seed "
-        f"{s.seed}, ARX orders {_orders(result)} at {s.arx_rate} Hz (chosen by FPE, then held).",
+        f"{s.seed}, ARX orders {_orders(result)} at {s.arx_rate} Hz (chosen by FPE, then held); "
+        f"identification recipe `{s.identification_settings().name}` (key "
+        f"`{s.identification_settings().key()[:12]}`, in summary.json).",
         "",
         "## Table 3: mean absolute error of the fitted parameters",
         "",
@@ -214,6 +216,8 @@ def _summary(
         "settings": s.to_dict(),
         "arx_orders": _orders(result),
         "arx_rate_hz": s.arx_rate,
+        "recipe": s.identification_settings().to_dict(),
+        "recipe_key": s.identification_settings().key(),
         "seeds": {"study": s.seed, "chunk_i": "[seed, i]"},
         "runs": runs.n_runs,
         "resumed_chunks": result.resumed_chunks,
