@@ -53,6 +53,7 @@ Seed paper, Sec. III, Eqs. (1)-(11).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -454,6 +455,7 @@ def fc_identify(
     Kc: float = KC_DEFAULT,
     magnitude_variance: Literal["paper", "circular"] = "paper",
     min_contrast_db: float = MIN_CONTRAST_DB,
+    plant: Callable[[NDArray[np.float64]], NDArray[np.complex128]] | None = None,
     dynamic_range_db: float = DYNAMIC_RANGE_DB,
 ) -> FrequencyResponseEstimate:
     """Identify ``Hpe`` and ``Hpx`` with Fourier coefficients (Sec. III).
@@ -482,6 +484,10 @@ def fc_identify(
         Non-excited bins on each side of an input bin for the remnant power (Eq. 10).
     Kc : float
         Gain of the controlled element ``Hc = Kc / s^2`` (Eqs. 6, 7, 10).
+    plant : callable, optional
+        ``plant(omega) -> Hc(j omega)`` for another controlled element (e.g.
+        :func:`identification.pilot_model.plant_frf`); replaces ``Kc / s^2`` in Eqs. (6), (7),
+        (10). The estimates themselves (Eq. 3) do not depend on the plant.
     magnitude_variance : {"paper", "circular"}
         Reading of Eqs. (5), (7), see :func:`fc_uncertainty`.
     min_contrast_db, dynamic_range_db : float
@@ -538,9 +544,10 @@ def fc_identify(
         {s: getattr(episode, s) for s in ("ft", "fd", "e", "u", "x")}, freqs, neighbours, "auto"
     )
     hpe, hpx, singular = _frequency_response(coefs, interpolation)
-    snr = signal_to_noise(coefs, hpe, hpx, Kc=Kc, interpolation=interpolation)
+    hc = None if plant is None else plant(freqs.omega)
+    snr = signal_to_noise(coefs, hpe, hpx, Kc=Kc, interpolation=interpolation, hc=hc)
     unc = fc_uncertainty(
-        hpe, hpx, snr, Kc=Kc, epsilon=epsilon, magnitude_variance=magnitude_variance
+        hpe, hpx, snr, Kc=Kc, epsilon=epsilon, magnitude_variance=magnitude_variance, hc=hc
     )
     settings: dict[str, Any] = {
         "interpolation": interpolation,

@@ -135,6 +135,7 @@ def signal_to_noise(
     *,
     Kc: float = KC_DEFAULT,
     interpolation: Interpolation = DEFAULT_INTERPOLATION,
+    hc: ArrayLike | None = None,
 ) -> SignalToNoise:
     r"""Signal-to-noise ratios ``r1``, ``r2`` from the control-signal power, Eq. (10).
 
@@ -159,12 +160,15 @@ def signal_to_noise(
         Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit].
     interpolation : str
         The FC interpolation (selects nearest or linear for the SNR).
+    hc : array_like of complex, optional
+        The controlled element's FRF at the input frequencies, for a plant other than
+        ``Kc / s^2`` (then ``Kc`` is not used).
     """
     check_interpolation(interpolation)
     c = coefficients
     fr = c.frequencies
     omega, is_t = fr.omega, fr.is_target
-    hc = hc_frf(omega, Kc)
+    hc = hc_frf(omega, Kc) if hc is None else np.asarray(hc, dtype=complex)
     den = 1 + hc * (np.asarray(Hpe) + np.asarray(Hpx))
     s_n = c.u_neighbour_power * np.abs(den) ** 2
     tiny = np.finfo(float).tiny
@@ -419,6 +423,7 @@ def fc_uncertainty(
     Kc: float = KC_DEFAULT,
     epsilon: float = 0.01,
     magnitude_variance: Literal["paper", "circular"] = "paper",
+    hc: ArrayLike | None = None,
 ) -> FCUncertainty:
     r"""Bias (Eqs. 4, 6), variance (Eqs. 5, 7), phase spread (Eq. 11) and low-SNR flags.
 
@@ -464,6 +469,8 @@ def fc_uncertainty(
     magnitude_variance : {"paper", "circular"}
         ``"paper"``: Eq. (5)/(7) as printed is ``Var(|H|)``. ``"circular"``: half of it
         (circular complex error; module docstring).
+    hc : array_like of complex, optional
+        The controlled element's FRF on ``snr.omega`` for a plant other than ``Kc / s^2``.
     """
     if magnitude_variance not in ("paper", "circular"):
         raise FourierIdentificationError(
@@ -480,7 +487,8 @@ def fc_uncertainty(
         inv_r2 = np.where(r2 > 0, 1.0 / np.maximum(r2, np.finfo(float).tiny), np.inf)
     inv_r2[np.isnan(r2)] = np.nan
     target_term = inv_r2 * (1.0 - 2.0 * e1 + e2)
-    g_px = hpx + 1.0 / hc_frf(snr.omega, Kc)
+    hc_w = hc_frf(snr.omega, Kc) if hc is None else np.asarray(hc, dtype=complex)
+    g_px = hpx + 1.0 / hc_w
     var_pe = np.abs(hpe) ** 2 * spread + target_term
     var_px = np.abs(g_px) ** 2 * spread + target_term
     share = 1.0 if magnitude_variance == "paper" else 0.5

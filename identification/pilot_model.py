@@ -67,6 +67,40 @@ def hc_frf(omega: ArrayLike, Kc: float = KC_DEFAULT) -> NDArray[np.complex128]:
     return Kc / jw**2
 
 
+#: Controlled elements the identification knows by name (:func:`plant_frf`).
+PLANTS = ("double-integrator", "integrator", "integrator-lag")
+
+
+def plant_frf(
+    omega: ArrayLike, plant: str = "double-integrator", Kc: float = KC_DEFAULT, a: float = 0.0
+) -> NDArray[np.complex128]:
+    """Frequency response of a controlled element by name [rad per unit input].
+
+    ``"double-integrator"``: ``Kc / s^2`` (the paper's, Sec. V.A); ``"integrator"``:
+    ``Kc / s``; ``"integrator-lag"``: ``Kc / (s (s + a))``. The same plants as
+    :mod:`mlid_env.plant` flies; here for the toolkit, which must not import the env.
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies [rad/s], non-zero.
+    plant : str
+        One of :data:`PLANTS`.
+    Kc : float
+        Gain.
+    a : float
+        Pole of ``"integrator-lag"`` [rad/s].
+    """
+    jw = 1j * np.asarray(omega, dtype=float)
+    if plant == "double-integrator":
+        return Kc / jw**2
+    if plant == "integrator":
+        return Kc / jw
+    if plant == "integrator-lag":
+        return Kc / (jw * (jw + a))
+    raise ValueError(f"plant must be one of {list(PLANTS)}; got {plant!r}")
+
+
 @dataclass(frozen=True)
 class PilotModelParameters:
     """Parameters of the multichannel pilot model; defaults are Table 1 of the seed paper.

@@ -346,6 +346,8 @@ def fc_estimate(
         interpolation=recipe.fc_interpolation,
         epsilon=recipe.fc_epsilon,
         magnitude_variance=recipe.fc_magnitude_variance,
+        Kc=recipe.Kc,
+        plant=recipe.hc,
         target_k=None if freqs is None else freqs.target_k,
         disturbance_k=None if freqs is None else freqs.disturbance_k,
     )

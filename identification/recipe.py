@@ -36,6 +36,7 @@ from identification.fit_settings import FitSettings
 from identification.fourier_interpolation import INTERPOLATIONS
 from identification.order_search import ArxGrid, check_criterion
 from identification.orders import ArxOrders, check_orders
+from identification.pilot_model import PLANTS, plant_frf
 
 __all__ = [
     "RECIPES",
@@ -105,6 +106,11 @@ class IdentificationSettings:
         Reading of Eqs. (5), (7) (:func:`identification.fourier_uncertainty.fc_uncertainty`).
     fc_epsilon : float
         Eq. (9)'s probability.
+    plant, Kc, plant_pole : str, float, float
+        The controlled element (:func:`identification.pilot_model.plant_frf`:
+        ``"double-integrator"`` ``Kc/s^2`` as the paper's, ``"integrator"`` ``Kc/s``,
+        ``"integrator-lag"`` ``Kc/(s(s + plant_pole))``), used by FC's bias, variance and
+        SNR (Eqs. 6, 7, 10); the estimates themselves do not depend on it.
     arx_rate : float or {"auto", "recorded"}
         ARX working rate [Hz]: a number, the rate rule (``"auto"``,
         :func:`identification.preprocessing.auto_rate`), or the recorded rate.
@@ -146,6 +152,9 @@ class IdentificationSettings:
     fc_interpolation: str = "linear-complex"
     fc_magnitude_variance: str = "circular"
     fc_epsilon: float = 0.01
+    plant: str = "double-integrator"
+    Kc: float = 4.0
+    plant_pole: float = 0.0
     arx_rate: float | str = "auto"
     rate_nyquist_ratio: float = 1.9
     rate_min_samples: int = 800
@@ -184,6 +193,9 @@ class IdentificationSettings:
         _choice("fc_interpolation", self.fc_interpolation, tuple(INTERPOLATIONS))
         _choice("fc_magnitude_variance", self.fc_magnitude_variance, ("paper", "circular"))
         _number("fc_epsilon", self.fc_epsilon, 1e-9, 0.5)
+        _choice("plant", self.plant, PLANTS)
+        _number("Kc", self.Kc, 1e-9, 1e9)
+        _number("plant_pole", self.plant_pole, 0.0, 1e6)
         if isinstance(self.arx_rate, str):
             _choice("arx_rate", self.arx_rate, ("auto", "recorded"))
         else:
@@ -245,6 +257,10 @@ class IdentificationSettings:
             delay_max=self.delay_max,
             delay_step=self.delay_step,
         )
+
+    def hc(self, omega: Any) -> Any:
+        """The controlled element's FRF at ``omega`` [rad/s] (:func:`plant_frf`)."""
+        return plant_frf(omega, self.plant, self.Kc, self.plant_pole)
 
     @property
     def fixed_orders(self) -> ArxOrders | None:

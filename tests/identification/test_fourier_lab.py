@@ -243,3 +243,23 @@ def test_closed_loop_with_the_lab_remnant() -> None:
         ph = getattr(est, name)
         assert np.all(ph[np.isfinite(ph)] <= PHASE_STD_AT_K1 + 1e-3)
         assert np.all(est.flags["low_snr"][np.isnan(ph)])
+
+
+def test_fc_uncertainty_uses_the_recipe_plant() -> None:
+    """FC's estimates do not depend on the plant (Eq. 3); its std does (Eqs. 6, 7, 10).
+
+    Known by construction: with the recipe's plant set to the trials' own integrator
+    ``1.5/s``, the estimates are identical to those with the double-integrator default and
+    the std of ``|Hpx|`` (through ``Hpx + 1/Hc``, Eq. 7) differs.
+    """
+    from identification.pipeline import identify
+    from identification.recipe import IdentificationSettings
+    from tests.lab_trials import lab_trials
+
+    lt = lab_trials(2, plant="integrator", seed=4)
+    default = IdentificationSettings.default().replace(methods=("fc",))
+    own = default.replace(plant="integrator", Kc=lt.pilot.Kc)
+    a, b = identify(lt.episode, default).fc, identify(lt.episode, own).fc
+    np.testing.assert_array_equal(a.Hpe, b.Hpe)
+    assert not np.allclose(a.std_mag_Hpx, b.std_mag_Hpx, equal_nan=True)
+    assert b.settings["recipe"]["plant"] == "integrator"
