@@ -17,14 +17,6 @@ from identification.pilot_model import FIT_PARAMETER_NAMES
 
 SEC6 = Path(__file__).parents[2] / "protocols" / "sec6.toml"
 
-#: The flight needs the motion gain of the task honoured by the pilot-model simulation
-#: (helper H7's TrackingTask.motion_gain in agents.simulation): until it lands, the protocol's
-#: half-motion pilots (Km 3.92 on the felt motion) cannot be flown with half motion.
-H7 = pytest.mark.xfail(
-    strict=True,
-    reason="needs TrackingTask.motion_gain honoured by simulate_pilot_model (H7), not landed",
-)
-
 
 @pytest.fixture(scope="module")
 def sec6(tmp_path_factory: pytest.TempPathFactory):
@@ -36,7 +28,6 @@ def sec6(tmp_path_factory: pytest.TempPathFactory):
 
 
 @pytest.mark.slow
-@H7
 def test_arx_crlb_below_fc_for_every_parameter(sec6) -> None:
     # Sec. VI.B: "The CRLB for the parameters estimated using the ARX estimate is much lower
     # than the CRLB for the parameters estimated using the Fourier coefficients."
@@ -47,7 +38,6 @@ def test_arx_crlb_below_fc_for_every_parameter(sec6) -> None:
 
 
 @pytest.mark.slow
-@H7
 def test_motion_effect_direction_as_table4(sec6) -> None:
     # Table 4: with reduced motion Kv is higher, zeta_nm and omega_nm lower (ARX fits, pooled
     # over subjects and tasks; every subject of the protocol has that direction).
@@ -62,7 +52,7 @@ def test_motion_effect_direction_as_table4(sec6) -> None:
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (same cells flown with Km x motion_gain, full motion): all 7 parameters "
+    reason="measured on this protocol: all 7 parameters "
     "within 3 CRLB std in 2 of 16 cells (ARX) and 8 of 16 (FC); 63 % / 88 % of the single "
     "parameter comparisons. The averaged data's ARX estimate is biased beyond its CRLB "
     "(|z| up to 13 for tau_vl, 9 for Kv): the bound is a variance bound only",
@@ -74,7 +64,6 @@ def test_fits_within_3_crlb_of_the_truth_in_90_percent_of_cells(sec6) -> None:
 
 
 @pytest.mark.slow
-@H7
 def test_vaf_observations(sec6) -> None:
     # Sec. VI.B: ARX VAF on 10 averaged trials about 95 %, on single trials 85-90 %. Averaging
     # divides the remnant variance by 10, so the averaged VAF exceeds every cell's single
