@@ -49,6 +49,11 @@ def add_identify_arguments(p: argparse.ArgumentParser) -> None:
         help="forcing period [s] for the window, if the file has none",
     )
     p.add_argument(
+        "--plant",
+        help="the controlled element for FC's uncertainty: NAME[,KC[,A]] with NAME "
+        "double-integrator (Kc/s^2, default 4), integrator (Kc/s) or integrator-lag (Kc/(s(s+a)))",
+    )
+    p.add_argument(
         "--validate", help="held-out runs of the same pilot (a file): VAF of predicting them"
     )
     p.add_argument("--average", action="store_true", help="average the runs first (Sec. III.D)")
@@ -64,9 +69,11 @@ def add_identify_arguments(p: argparse.ArgumentParser) -> None:
 def effective_recipe(args: argparse.Namespace) -> Any:
     """The recipe of ``--recipe`` with the command-line overrides applied (and named).
 
-    ``--method`` selects the one method run; ``--average``, ``--arx-orders`` and
-    ``--resample-to`` replace the recipe's ``average``, ``arx_orders`` and ``arx_rate``. The
-    result records the recipe actually used, under its name plus the overridden fields.
+    The recipe runs as it is (both methods for the default recipe: the file records the
+    recipe literally, with its key); ``--method`` is added to its methods where it lacks it.
+    ``--average``, ``--arx-orders``, ``--resample-to`` and ``--plant`` replace the recipe's
+    ``average``, ``arx_orders``, ``arx_rate`` and ``plant``/``Kc``/``plant_pole``. The result
+    records the recipe actually used, under its name plus the overridden fields.
 
     Raises
     ------
@@ -79,17 +86,44 @@ def effective_recipe(args: argparse.Namespace) -> Any:
         recipe = load_recipe(args.recipe)
     except RecipeError as exc:
         raise CliError(f"--recipe: {exc}") from None
-    changes: dict[str, Any] = {"methods": (args.method,)}
+    changes: dict[str, Any] = {}
+    if args.method not in recipe.methods:
+        changes["methods"] = (*recipe.methods, args.method)
+    if args.plant:
+        changes.update(_parse_plant(args.plant))
     if args.average:
         changes["average"] = True
     if args.arx_orders:
         changes["arx_orders"] = parse_arx_orders(args.arx_orders)
     if args.resample_to is not None:
         changes["arx_rate"] = float(args.resample_to)
-    named = sorted(k for k in changes if k != "methods")
+    named = sorted(k for k in changes if k not in ("Kc", "plant_pole"))
     if named:
         changes["name"] = f"{recipe.name}+{'+'.join(named)}"
-    return recipe.replace(**changes)
+    try:
+        return recipe.replace(**changes)
+    except RecipeError as exc:
+        raise CliError(f"--plant: {exc}") from None
+
+
+def _parse_plant(text: str) -> dict[str, Any]:
+    """``--plant NAME[,KC[,A]]``: the controlled element for FC's uncertainty (Eqs. 6, 7, 10)."""
+    from identification.pilot_model import PLANTS
+
+    parts = [p.strip() for p in text.split(",")]
+    if parts[0] not in PLANTS or len(parts) > 3:
+        raise CliError(
+            f"--plant expects NAME[,KC[,A]] with NAME one of {list(PLANTS)}; got {text!r}"
+        )
+    out: dict[str, Any] = {"plant": parts[0]}
+    try:
+        if len(parts) > 1:
+            out["Kc"] = float(parts[1])
+        if len(parts) > 2:
+            out["plant_pole"] = float(parts[2])
+    except ValueError:
+        raise CliError(f"--plant: KC and A must be numbers; got {text!r}") from None
+    return out
 
 
 def parse_omega(text: str) -> NDArray[np.float64]:

@@ -232,13 +232,10 @@ def test_cli_identify_gives_the_pipelines_numbers(tmp_path) -> None:
     )
     assert rc == 0
     est = FrequencyResponseEstimate.load_json(out)
-    # --method arx runs the recipe with methods ("arx",): the file records that recipe, and
-    # its key (not default()'s, whose methods are ("fc", "arx"); the ARX numbers do not
-    # depend on the methods field -- see the report of H4).
+    # The CLI runs the recipe literally: the file records default() itself and its key.
     recipe = IdentificationSettings.default()
-    ran = recipe.replace(methods=("arx",))
-    assert IdentificationSettings.from_dict(est.settings["recipe"]) == ran
-    assert est.settings["recipe_key"] == ran.key()
+    assert IdentificationSettings.from_dict(est.settings["recipe"]) == recipe
+    assert est.settings["recipe_key"] == recipe.key()
     ref = identify(Episode.load(path), recipe).arx.estimate
     assert_array_equal(est.omega, ref.omega)
     assert_array_equal(est.Hpe, ref.Hpe)
