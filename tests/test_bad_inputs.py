@@ -294,11 +294,6 @@ def test_fit_plot_into_a_missing_directory(recorded, tmp_path, capsys, row) -> N
     assert not out.exists()  # refused before any work
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fit area (identification/fit*.py, mlid/cli/fit.py, helper H3): a fit on "
-    "frequencies 1000x low still says converged",
-)
 @pytest.mark.parametrize("row", [pytest.param(39, id="options-39")])
 def test_fit_on_a_nonsense_estimate_is_not_converged(recorded, tmp_path, capsys, row) -> None:
     # The estimate of a recording read with t in ms: frequencies 1000x low. A fit whose

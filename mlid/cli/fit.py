@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +53,70 @@ def _bounds_note(fit: PilotModelFit) -> str:
     return f"; on bounds (not estimates): {listed}"
 
 
+#: Least VAF [%] of the fitted model's FRFs against the estimate (both ``Hpe`` and ``Hpx``)
+#: for a usable fit. Fits of the seed paper's estimates reach 90 % and more; the fit of a
+#: recording read in the wrong units (t in milliseconds: frequencies 1000x low) ends at
+#: 3.7 % / 0.1 % (bad-inputs inventory, options-39).
+USABLE_VAF = 50.0
+
+
+def _usable(fit: PilotModelFit) -> tuple[bool, list[str]]:
+    """Whether the fit is usable, and why not: solver, bounds, VAF."""
+    why = []
+    if not fit.converged:
+        why.append("the solver did not converge")
+    if fit.any_on_bound:
+        why.append(f"parameters on bounds ({', '.join(fit.at_bounds)})")
+    low = [
+        f"{n} {v:.1f} %"
+        for n, v in (("Hpe", fit.vaf_Hpe), ("Hpx", fit.vaf_Hpx))
+        if not v >= USABLE_VAF
+    ]
+    if low:
+        why.append(f"VAF below {USABLE_VAF:g} % ({', '.join(low)})")
+    return not why, why
+
+
+def _fit_inputs(est: Any, name: str) -> tuple[Any, Any]:
+    """The estimate at its usable frequencies (flagged ones are NaN) and the recipe's fit
+    settings (the recipe recorded in the result, else the defaults)."""
+    from identification.fit import FitSettings
+    from identification.recipe import IdentificationSettings, RecipeError
+
+    keep = np.isfinite(est.Hpe) & np.isfinite(est.Hpx)
+    for v in (est.std_mag_Hpe, est.std_mag_Hpx):
+        if v is not None:
+            keep &= np.isfinite(v)
+    if not keep.any():
+        raise CliError(f"{name}: no frequency with a finite estimate (flags: {sorted(est.flags)})")
+    if not keep.all():
+
+        def cut(v: Any) -> Any:
+            return None if v is None else np.asarray(v)[keep]
+
+        est = dataclasses.replace(
+            est,
+            omega=est.omega[keep],
+            Hpe=est.Hpe[keep],
+            Hpx=est.Hpx[keep],
+            std_mag_Hpe=cut(est.std_mag_Hpe),
+            std_mag_Hpx=cut(est.std_mag_Hpx),
+            std_phase_Hpe=cut(est.std_phase_Hpe),
+            std_phase_Hpx=cut(est.std_phase_Hpx),
+            bias_Hpe=cut(est.bias_Hpe),
+            bias_Hpx=cut(est.bias_Hpx),
+            flags={k: np.asarray(v)[keep] for k, v in est.flags.items()},
+        )
+    settings = FitSettings()
+    record = est.settings.get("recipe")
+    if isinstance(record, dict):
+        try:
+            settings = IdentificationSettings.from_dict(record, source=name).fit
+        except RecipeError as exc:
+            raise CliError(f"{name}: its recorded recipe is not readable ({exc})") from None
+    return est, settings
+
+
 def run_fit(args: argparse.Namespace) -> int:
     """``mlid fit RESULT.json --out FIT.json``: fit the pilot model (Fig. 5); returns 0.
 
@@ -91,9 +157,23 @@ def run_fit(args: argparse.Namespace) -> int:
         if not 0 <= args.run < est.n_runs:
             raise CliError(f"--run {args.run}: {args.result} holds runs 0..{est.n_runs - 1}")
         est = est.run(args.run)
-    fit = fit_pilot_model(est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx)
+    n_all = est.omega.size
+    est, fit_settings = _fit_inputs(est, args.result)
+    fit = fit_pilot_model(
+        est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx, settings=fit_settings
+    )
     p = fit.parameters
     d = fit.to_json_dict()
+    usable, why = _usable(fit)
+    d["solver_converged"] = bool(fit.converged)
+    d["converged"] = usable
+    d["usable"] = usable
+    d["not_usable_because"] = why
+    d["usable_rule"] = (
+        f"the solver converged, no parameter on a bound, VAF of Hpe and Hpx >= {USABLE_VAF:g} %"
+    )
+    d["frequencies_used"] = int(est.omega.size)
+    d["frequencies_dropped"] = int(n_all - est.omega.size)
     model = fit.crossovers()
     hc = hc_frf(est.omega)
     data = {"Hpe": crossover(est.omega, est.Hpe * hc), "Hpx": crossover(est.omega, est.Hpx * hc)}
@@ -109,6 +189,8 @@ def run_fit(args: argparse.Namespace) -> int:
         wd = np.logspace(np.log10(est.omega.min() * 0.8), np.log10(est.omega.max() * 1.25), 300)
         fitted = FrequencyResponseEstimate(omega=wd, Hpe=p.Hpe(wd), Hpx=p.Hpx(wd), method="fit")
         bode_plot([est, fitted], labels=[est.method.upper(), "fitted model"], path=plot_path)
+    if not usable:
+        print(f"mlid: warning: the fit is not usable: {'; '.join(why)}", file=sys.stderr)
     if not args.quiet:
         print(
             "mlid fit: "

@@ -53,3 +53,34 @@ def test_fit_inside_the_bounds_says_nothing_of_bounds(tmp_path: Path, capsys) ->
     assert fit["any_on_bound"] is False and fit["at_bounds"] == {}
     assert not any(fit["on_bound"].values())
     assert "bound" not in line
+    assert fit["converged"] is True and fit["usable"] is True
+
+
+def test_fit_on_a_bound_is_not_usable(tmp_path: Path, capsys) -> None:
+    """``converged`` means a usable fit (issue 10): on a bound it is false, the solver's own
+    flag is kept as ``solver_converged``."""
+    fit, _ = _fit(tmp_path, capsys, LEAD_BEYOND)
+    assert fit["solver_converged"] is True
+    assert fit["converged"] is False and fit["usable"] is False
+    assert "parameters on bounds (tau_vl)" in fit["not_usable_because"]
+
+
+def test_fit_skips_flagged_frequencies(tmp_path: Path, capsys) -> None:
+    """A NaN (flagged) frequency costs that frequency: the fit of Table 1's noise-free
+    responses with two frequencies NaN recovers Table 1 (known answer)."""
+    pilot = PilotModelParameters()
+    Hpe, Hpx = pilot.Hpe(OMEGA), pilot.Hpx(OMEGA)
+    Hpe[3] = Hpx[3] = np.nan
+    Hpe[10] = np.nan
+    flags = {"singular": np.isnan(Hpe)}
+    result = tmp_path / "result.json"
+    FrequencyResponseEstimate(omega=OMEGA, Hpe=Hpe, Hpx=Hpx, method="fc", flags=flags).save_json(
+        result
+    )
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(result), "--out", str(out), "--quiet"]) == 0
+    fit = json.loads(out.read_text())
+    assert fit["frequencies_used"] == OMEGA.size - 2 and fit["frequencies_dropped"] == 2
+    for name in FIT_PARAMETER_NAMES:
+        # noise free, inside the bounds: the fit's minimum is the truth (solver tolerance)
+        assert fit["parameters"][name] == pytest.approx(getattr(pilot, name), rel=1e-4)
