@@ -7,8 +7,9 @@ disturbance ``fd`` at the plant input) that are sums of sines on interleaved har
 20 s base period, sampled at 60 Hz; 45 s trials of which the last 40 s (two periods) are the
 measurement window; an integrator or a double-integrator plant; a pilot who responds to the
 error ``e`` and to the plant output ``x`` (a rate feedback, as with motion or a pursuit
-display); a remnant far larger than the seed paper's (its share of ``u`` 0.35 by default,
-3.5x the paper's 0.1).
+display); a remnant far larger than the seed paper's: its contribution to ``u`` is 0.35 of
+var(u) by default (the paper's pilot: about 0.29 at r = 0.1; var(n)/var(u) here 0.20-0.24,
+about 2x the paper's 0.1; ``remnant_share=0.6`` gives 0.31-0.43, 3-4x).
 
 The loop is the one of Nieuwenhuizen et al. (2008), Fig. 1, with its own pilot and plant::
 
@@ -46,8 +47,9 @@ class LabPilot:
 
     ``Hpe(jw) = Kp (1 + TL jw) e^{-jw tau} Hnm``, ``Hpx(jw) = Kx jw e^{-jw tau_x} Hnm``,
     ``Hnm = wnm^2 / ((jw)^2 + 2 zeta wnm jw + wnm^2)``; plant ``Hc = Kc / jw`` or
-    ``Kc / (jw)^2``. The defaults give stable loops with crossover near 2-3 rad/s for
-    both plants (checked in ``tests/identification/test_lab_trials.py``).
+    ``Kc / (jw)^2``. The defaults give stable loops (checked in
+    ``tests/identification/test_lab_trials.py``); ``Hpe Hc`` crosses over at about 2.5 rad/s
+    with the integrator and 1.2 rad/s with the double integrator.
     """
 
     plant: Plant = "double-integrator"
