@@ -227,3 +227,21 @@ def test_study_reproduces_the_papers_findings(tmp_path: Path) -> None:
     for resp in ("Hpe", "Hpx"):
         agree = summary["std_agreement"][f"arx_{resp}"]
         assert 0.80 < agree["analytic_over_sample_min"] <= agree["analytic_over_sample_max"] < 1.20
+
+
+def test_study_identifies_with_the_same_numbers_as_identify() -> None:
+    """One recipe, literally (issue 9): a chunk's FC and ARX estimates are those of
+    ``identification.pipeline.identify`` on the chunk's runs with the study's recipe and its
+    held orders, to the last bit (the same functions on the same arrays)."""
+    from identification.pipeline import identify
+    from mlid.study import chunk as chunk_module
+    from mlid.study.chunk import process_chunk
+
+    settings = StudySettings(runs=6, chunk_size=6, seed=5, arx_orders=ORDERS)
+    arrays = process_chunk(settings.to_dict(), 0, ORDERS).runs.to_arrays()
+    episode = chunk_module._simulate(settings, 0)
+    result = identify(episode, settings.identification_settings(), arx_orders=ORDERS)
+    assert result.recipe.name == "paper"
+    for method, est in (("fc", result.fc), ("arx", result.arx.estimate)):
+        for field in ("Hpe", "Hpx", "std_mag_Hpe", "std_mag_Hpx"):
+            np.testing.assert_array_equal(arrays[f"{method}/estimate/{field}"], getattr(est, field))
