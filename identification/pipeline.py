@@ -208,6 +208,7 @@ def arx_estimate(
     *,
     band: float,
     orders: ArxOrders | tuple[int, ...] | None = None,
+    vaf: bool = True,
 ) -> ArxResult:
     """The recipe's ARX path on ``episode`` (steps 5 of the module notes).
 
@@ -223,6 +224,11 @@ def arx_estimate(
     orders : ArxOrders, optional
         A structure chosen beforehand (the study chooses it once for all its chunks); else
         the recipe's fixed orders, else :func:`select_structure`.
+    vaf : bool
+        Simulate every run's model for the VAF of Eq. (A3) (default). ``False`` skips the
+        simulation (a fifth of the step's time for 1000 runs; the Monte Carlo study does not
+        report the VAF): ``vaf_percent`` is then NaN and the estimate's settings say so. The
+        FRFs, their std and the stability flags do not depend on it.
     """
     from identification.arx import arx_fit, simulated_vaf
 
@@ -233,17 +239,20 @@ def arx_estimate(
     structure, orders = _structure(u, e, x, dt, recipe, orders)
     if structure is not None and structure.pooling == "per-run" and u.shape[0] > 1:
         models = [arx_fit(u[i], e[i], x[i], dt, structure.orders[i]) for i in range(u.shape[0])]
-        parts = [_one_fit(m, w, u[i], e[i], x[i]) for i, m in enumerate(models)]
+        parts = [_one_fit(m, w, u[i], e[i], x[i], vaf) for i, m in enumerate(models)]
         fits = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         model: Any = models
         order_record: Any = [ArxOrders(*o).to_dict() for o in structure.orders]
     else:
         chosen = tuple(orders) if orders is not None else tuple(structure.pooled_orders)
         model = arx_fit(u, e, x, dt, chosen)
-        fits = _one_fit(model, w, u, e, x)
+        fits = _one_fit(model, w, u, e, x, vaf)
         order_record = ArxOrders(*chosen).to_dict()
     stable = np.atleast_1d(fits.pop("stable"))
-    vaf = np.atleast_1d(simulated_vaf(u, fits.pop("u_sim")))
+    if vaf:
+        vaf_percent = np.atleast_1d(simulated_vaf(u, fits.pop("u_sim")))
+    else:
+        vaf_percent = np.full(stable.shape, np.nan)
     one = episode.u.ndim == 1 or recipe.average
     squeeze = (lambda a: a[0]) if one else (lambda a: a)
     settings = {
@@ -256,9 +265,11 @@ def arx_estimate(
         "orders": order_record,
         "structure": None if structure is None else structure.to_dict(),
         "stable": squeeze(stable).tolist() if not one else bool(stable[0]),
-        "vaf_percent": to_jsonable(squeeze(vaf)),
+        "vaf_percent": to_jsonable(squeeze(vaf_percent)) if vaf else None,
         "vaf_of": "simulated output u_sim = Be/A e + Bx/A x' (Eq. A3) with least-squares "
-        "initial conditions, not the one-step prediction",
+        "initial conditions, not the one-step prediction"
+        if vaf
+        else "not computed (vaf=False)",
         "x_input": "x' = -x, so Bx/A is Hpx of Eq. (1) with its sign",
     }
     est = FrequencyResponseEstimate(
@@ -283,7 +294,7 @@ def arx_estimate(
         dt=dt,
         structure=structure,
         stable=stable,
-        vaf_percent=vaf,
+        vaf_percent=vaf_percent,
         source=episode,
     )
 
@@ -379,15 +390,19 @@ def choose_structure(episode: Episode, recipe: IdentificationSettings) -> Struct
     return structure
 
 
-def _one_fit(model: Any, w: NDArray, u: NDArray, e: NDArray, x: NDArray) -> dict[str, Any]:
+def _one_fit(
+    model: Any, w: NDArray, u: NDArray, e: NDArray, x: NDArray, vaf: bool = True
+) -> dict[str, Any]:
     Hpe, Hpx = model.frf(w)
-    return {
+    out = {
         "Hpe": np.atleast_2d(Hpe),
         "Hpx": np.atleast_2d(Hpx),
         **{k: np.atleast_2d(v) for k, v in model.frf_std(w).items()},
-        "u_sim": np.atleast_2d(model.simulate(e, x, u)),
         "stable": np.atleast_1d(model.is_stable()),
     }
+    if vaf:
+        out["u_sim"] = np.atleast_2d(model.simulate(e, x, u))
+    return out
 
 
 def _dense(

@@ -158,18 +158,17 @@ def _simulate(settings: StudySettings, index: int) -> Episode:
     """Chunk ``index``'s runs of the pilot model; ``metadata["study_runs"]``: their indices."""
     from agents.simulation import simulate_pilot_model
 
-    ep = simulate_pilot_model(
-        settings.chunk_runs(index),
+    first = index * settings.chunk_size
+    runs = settings.chunk_runs(index)
+    return simulate_pilot_model(
+        runs,
         task=STUDY_TASK,
         remnant_ratio=settings.remnant_ratio,
         seed=[settings.seed, index],
         remnant_definition=settings.remnant_definition,
         chunk_size=settings.chunk_size,
         steady_state=settings.steady_state,
-    )
-    first = index * settings.chunk_size
-    return dataclasses.replace(
-        ep, metadata={**ep.metadata, "study_runs": list(range(first, first + ep.n_runs))}
+        metadata={"study_runs": list(range(first, first + runs))},
     )
 
 
@@ -194,7 +193,8 @@ def _identify_arx(
     13-18, at ``omega``), and the FRFs on the dense grid."""
     from identification.pipeline import arx_estimate
 
-    arx = arx_estimate(ep, omega, recipe, band=float(omega.max()), orders=tuple(orders))
+    # The study reports no VAF: the models' simulation is skipped (vaf=False).
+    arx = arx_estimate(ep, omega, recipe, band=float(omega.max()), orders=tuple(orders), vaf=False)
     dense_pe, dense_px = arx.model.frf(DENSE_OMEGA)
     return arx.estimate, arx.model, {"Hpe": dense_pe, "Hpx": dense_px}
 
