@@ -532,8 +532,8 @@ def arx_identify(
         lines).
     omega : array_like, optional
         Frequencies [rad/s] of the FRFs; by default the episode's input frequencies (both
-        forcing functions, sorted) when known, else 100 log-spaced points from 0.1 rad/s to
-        ``min(30, 0.95 Nyquist)`` rad/s.
+        forcing functions, sorted): from its definitions, else detected in ``ft`` and ``fd``
+        (as FC detects them); a grid only when given.
     resample_to : float, optional
         New sample rate [Hz] (``None``: keep the episode's rate).
     max_input_omega : float, optional

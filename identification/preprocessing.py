@@ -390,8 +390,16 @@ def _frf_omega(episode: Episode, omega: ArrayLike | None) -> NDArray[np.float64]
     if omega is None:
         w = input_omega(episode)
         if w is None:
-            hi = min(30.0, 0.95 * np.pi / episode.dt)
-            w = np.logspace(-1, np.log10(hi), 100)
+            # No definitions (a CSV, a lab's file): the input frequencies detected in ft and
+            # fd, as FC finds them, so both methods answer at the same frequencies for every
+            # file format; a grid only on request (omega=...).
+            try:
+                w = input_frequencies(episode.ft, episode.fd, episode.dt).omega
+            except FourierIdentificationError as exc:
+                raise InputError(
+                    f"the episode carries no forcing-function definitions and its ft, fd give "
+                    f"no input frequencies ({exc}); give omega=... [rad/s] for a grid"
+                ) from None
     else:
         w = np.asarray(omega, dtype=float)
         if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w <= 0):
@@ -428,8 +436,7 @@ def prepare_episode(
         carry its forcing functions.
     omega : array_like, optional
         FRF frequencies [rad/s]; by default the episode's input frequencies (both forcing
-        functions, sorted) when known, else 100 log-spaced points from 0.1 rad/s to
-        ``min(30, 0.95 Nyquist)`` rad/s.
+        functions, sorted): from its definitions, else detected in ``ft`` and ``fd``.
 
     Raises
     ------
@@ -443,10 +450,13 @@ def prepare_episode(
     if average:
         settings["averaged_runs"] = episode.n_runs
         episode = episode.average()
+    # The frequencies from the record as given (a whole number of periods at its rate; the
+    # resampled record is trimmed at both ends, so its lines would leak).
+    w = _frf_omega(episode, omega)
     if resample_to is not None:
         episode = resample_episode(episode, resample_to, max_input_omega=max_input_omega)
+        w = _frf_omega(episode, w)
     settings["resample_to"] = None if resample_to is None else float(resample_to)
     settings["dt"] = episode.dt
-    w = _frf_omega(episode, omega)
     settings["x_input"] = "x' = -x, so Bx/A is Hpx of Eq. (1) with its sign"
     return PreparedEpisode(episode, w, settings)

@@ -27,6 +27,7 @@ import identification.arx
 from identification import Episode
 from identification.arx import ArxModel, arx_fit, arx_identify, simulated_vaf
 from identification.checks import SignalError
+from identification.errors import InputError
 from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import dumps
 from identification.metrics import vaf
@@ -170,25 +171,34 @@ def test_arx_identify_searches_orders_per_run(paper_10hz) -> None:
     assert fre2.settings["orders"][0] == arx_identify(run, criterion="mdl").settings["orders"]
 
 
-def test_averaging_and_frequency_grid(paper_10hz) -> None:
+def test_averaging_and_frequency_grid(paper_10hz, noise_free_episode, input_omega) -> None:
     fre = arx_identify(paper_10hz, orders=RECOMMENDED_ORDERS, average=True)
     assert fre.Hpe.shape == (24,) and fre.settings["averaged_runs"] == 300
     # Averaging is the time-domain mean of the runs (Sec. III.D), then one fit.
     avg = paper_10hz.average()
     m = arx_fit(avg.u, avg.e, avg.x, avg.dt, RECOMMENDED_ORDERS)
     assert_allclose(fre.Hpx, m.frf(fre.omega)[1], rtol=1e-12)
-    # A user grid is sorted; without forcing functions the default is a log grid.
+    # A user grid is sorted.
     w = np.array([3.0, 0.5, 1.0])
     assert_allclose(
         arx_identify(paper_10hz.run(0), orders=RECOMMENDED_ORDERS, omega=w).omega, np.sort(w)
     )
-    bare = Episode(
+    # Without forcing-function definitions the default is the input frequencies detected in
+    # ft and fd (Table 2's 24, as FC finds them), not a grid (issue 9: the same frequencies
+    # for every file format).
+    ep = noise_free_episode
+    bare = Episode(t=ep.t, dt=ep.dt, **{k: getattr(ep, k) for k in ("ft", "fd", "e", "u", "x")})
+    fb = arx_identify(bare, orders=RECOMMENDED_ORDERS, resample_to=10.0, max_input_omega=16.4)
+    assert_allclose(fb.omega, np.sort(np.r_[input_omega["fd"], input_omega["ft"]]), rtol=1e-12)
+    # A record that is not whole periods (the resampled, trimmed one) has no detectable lines:
+    # a clear error that asks for a grid.
+    trimmed = Episode(
         t=paper_10hz.t,
         dt=0.1,
         **{k: getattr(paper_10hz, k)[0] for k in ("ft", "fd", "e", "u", "x")},
     )
-    fb = arx_identify(bare, orders=RECOMMENDED_ORDERS)
-    assert fb.omega.size == 100 and fb.omega[0] == pytest.approx(0.1) and fb.omega[-1] <= 30
+    with pytest.raises(InputError, match=r"give omega=\.\.\. \[rad/s\] for a grid"):
+        arx_identify(trimmed, orders=RECOMMENDED_ORDERS)
 
 
 # ============================================================ VAF of a simulation
