@@ -2,11 +2,21 @@
 
 Every figure is a :class:`matplotlib.figure.Figure` saved with ``fig.savefig``: no pyplot
 state and no backend switch, so drawing a report leaves the caller's matplotlib as it was.
+
+The figures are independent, so on POSIX they are drawn in forked worker processes, one per
+core (:func:`draw_figures`): the workers inherit the runs and matplotlib without a copy or an
+import, and a report of the 10,000-run study takes about half the time of drawing in turn.
+Where forking is unsafe or unavailable (no ``fork`` start method, one core, or threads other
+than tqdm's monitor alive in this process, e.g. a Dask client's) they are drawn in turn.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import concurrent.futures as cf
+import multiprocessing
+import os
+import threading
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +43,14 @@ from mlid.study import (
     StudyRuns,
 )
 
-__all__ = ["ONE_SIGMA", "STUDY_FIGURES", "SWEEP_FIGURES", "study_figures", "sweep_figures"]
+__all__ = [
+    "ONE_SIGMA",
+    "STUDY_FIGURES",
+    "SWEEP_FIGURES",
+    "draw_figures",
+    "study_figures",
+    "sweep_figures",
+]
 
 #: Confidence level of +-1 standard deviation: Fig. 8's bars and bands are one sigma, as
 #: the paper's are (Sec. V.B.1).
@@ -203,9 +220,7 @@ def study_figures(runs: StudyRuns, out: Path) -> dict[str, str]:
     dict
         Figure key (``"fig8"``, ...) -> file name.
     """
-    for name, draw in STUDY_FIGURES.values():
-        draw(runs, out / name)
-    return {key: name for key, (name, _) in STUDY_FIGURES.items()}
+    return draw_figures(STUDY_FIGURES, runs, out)
 
 
 # ---------------------------------------------------------------------- remnant sweep
@@ -272,6 +287,71 @@ def sweep_figures(sweep: Sweep, out: Path) -> dict[str, str]:
     dict
         Figure key -> file name.
     """
-    for name, draw in SWEEP_FIGURES.values():
-        draw(sweep, out / name)
-    return {key: name for key, (name, _) in SWEEP_FIGURES.items()}
+    return draw_figures(SWEEP_FIGURES, sweep, out)
+
+
+# ------------------------------------------------------------------ drawing in parallel
+#: What the forked figure workers draw from (set only while a pool is open).
+_FORKED: dict[str, Any] = {}
+
+
+def _forkable() -> bool:
+    """Whether forking this process to draw is safe: ``fork`` exists and no other thread is
+    alive but tqdm's monitor (a lock held by another thread would stay held in the child)."""
+    if "fork" not in multiprocessing.get_all_start_methods() or (os.cpu_count() or 1) < 2:
+        return False
+    others = [t for t in threading.enumerate() if t is not threading.main_thread()]
+    return all(type(t).__name__ == "TMonitor" for t in others)
+
+
+def _draw_forked(key: str, path: str) -> None:
+    _, draw = _FORKED["figures"][key]
+    draw(_FORKED["data"], Path(path))
+
+
+def draw_figures(
+    figures: Mapping[str, tuple[str, Callable[[Any, Path], None]]],
+    data: Any,
+    out: Path,
+    *,
+    workers: int | None = None,
+) -> dict[str, str]:
+    """Draw ``figures`` of ``data`` into ``out``: in forked workers where safe, else in turn.
+
+    Parameters
+    ----------
+    figures : mapping
+        Figure key -> (file name, drawing function of ``(data, path)``), e.g.
+        :data:`STUDY_FIGURES`.
+    data : StudyRuns or Sweep
+        What the drawing functions draw.
+    out : Path
+        Report directory.
+    workers : int, optional
+        Worker processes (one per core by default, at most one per figure); 1 draws in turn.
+
+    Returns
+    -------
+    dict
+        Figure key -> file name.
+    """
+    n = min(len(figures), workers or os.cpu_count() or 1)
+    if n < 2 or not _forkable():
+        for name, draw in figures.values():
+            draw(data, out / name)
+        return {key: name for key, (name, _) in figures.items()}
+    import matplotlib.figure  # noqa: F401  (imported once here, inherited by the workers)
+    from matplotlib.backends import backend_agg  # noqa: F401
+
+    _FORKED.update(figures=figures, data=data)
+    try:
+        ctx = multiprocessing.get_context("fork")
+        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+            futures = [
+                pool.submit(_draw_forked, k, str(out / name)) for k, (name, _) in figures.items()
+            ]
+            for fut in futures:
+                fut.result()
+    finally:
+        _FORKED.clear()
+    return {key: name for key, (name, _) in figures.items()}

@@ -64,7 +64,7 @@ from mlid.study.leftovers import remove_leftovers
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import CHUNK_FORMAT, RUN_STATUS, StudyResult, StudyRuns
 from mlid.study.settings import StudyError, StudySettings, StudyWarning
-from mlid.study.workers import process_pool
+from mlid.study.workers import process_pool, warm_up
 
 __all__ = ["run_study"]
 
@@ -110,9 +110,31 @@ def run_study(
     out = Path(out)
     t_start = time.perf_counter()
     stored = _prepare_dir(out, settings)
-    chunk_dir = out / "chunks"
     remove_leftovers(out)
-    remove_leftovers(chunk_dir)
+    remove_leftovers(out / "chunks")
+    own = executor is None
+    if executor is None:
+        # Started before the order selection, so that the workers' imports overlap it.
+        executor = process_pool()
+        warm_up(executor)
+    try:
+        return _run(settings, out, stored, executor, progress, on_chunk, t_start)
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _run(
+    settings: StudySettings,
+    out: Path,
+    stored: dict[str, Any] | None,
+    executor: cf.Executor,
+    progress: bool,
+    on_chunk: Callable[[int], None] | None,
+    t_start: float,
+) -> StudyResult:
+    """:func:`run_study` once its directory is checked and its executor is up."""
+    chunk_dir = out / "chunks"
     t0 = time.perf_counter()
     if settings.arx_orders is not None:
         arx_orders = settings.arx_orders
@@ -155,20 +177,17 @@ def _run_chunks(
     arx_orders: Sequence[int],
     todo: Sequence[int],
     chunk_dir: Path,
-    executor: cf.Executor | None,
+    executor: cf.Executor,
     progress: bool,
     on_chunk: Callable[[int], None] | None,
 ) -> None:
-    """Compute the chunks ``todo`` and store each as it arrives."""
+    """Compute the chunks ``todo`` on ``executor`` and store each as it arrives."""
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         n = settings.n_chunks
         bar = tqdm(total=n, initial=n - len(todo), desc="study chunks", unit="chunk")
-    own = executor is None
-    if executor is None:
-        executor = process_pool()
     try:
         futures = [
             executor.submit(process_chunk, settings.to_dict(), i, tuple(arx_orders)) for i in todo
@@ -182,8 +201,6 @@ def _run_chunks(
             if on_chunk is not None:
                 on_chunk(chunk.index)
     finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
 
