@@ -13,8 +13,9 @@ the shape of ``Hf`` (Sec. V.A).
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from identification.design import shaping_filter_gain  # Eq. (22), one formula
 from identification.multisine import Multisine
 from identification.pilot_model import KC_DEFAULT
 
@@ -44,23 +45,6 @@ PAPER_DISTURBANCE = Multisine(k=_K1, amplitude=_A1, period=TM_PAPER)
 
 #: Target forcing function ``ft`` of Table 2 (k2, A2 [rad]), zero phases.
 PAPER_TARGET = Multisine(k=_K2, amplitude=_A2, period=TM_PAPER)
-
-
-def shaping_filter_gain(omega: ArrayLike) -> NDArray[np.float64]:
-    """Magnitude of the shaping filter ``Hf = (s+10)^2 / (s+1.25)^2`` of Eq. (22).
-
-    Parameters
-    ----------
-    omega : array_like
-        Angular frequencies [rad/s].
-
-    Returns
-    -------
-    ndarray
-        ``|Hf(j omega)|`` [-].
-    """
-    w2 = np.asarray(omega, dtype=float) ** 2
-    return (w2 + 100.0) / (w2 + 1.5625)
 
 
 def shaped_multisine(
