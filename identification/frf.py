@@ -21,7 +21,13 @@ from identification.atomic import atomic_write_text
 from identification.errors import InputError
 from identification.jsonio import dumps, float_or_nan, to_jsonable
 
-__all__ = ["EstimateFormatError", "FrequencyResponseEstimate", "as_omega", "as_response"]
+__all__ = [
+    "ESTIMATE_ARRAYS",
+    "EstimateFormatError",
+    "FrequencyResponseEstimate",
+    "as_omega",
+    "as_response",
+]
 
 
 class EstimateFormatError(InputError):
@@ -111,6 +117,19 @@ def _flags_from_json(d: Any) -> dict[str, NDArray[np.bool_]]:
 
 
 _OPTIONAL = (
+    "std_mag_Hpe",
+    "std_mag_Hpx",
+    "std_phase_Hpe",
+    "std_phase_Hpx",
+    "bias_Hpe",
+    "bias_Hpx",
+)
+
+
+#: The per-frequency arrays of an estimate (each ``(nf,)`` or ``(runs, nf)``, or ``None``).
+ESTIMATE_ARRAYS = (
+    "Hpe",
+    "Hpx",
     "std_mag_Hpe",
     "std_mag_Hpx",
     "std_phase_Hpe",
@@ -218,16 +237,7 @@ class FrequencyResponseEstimate:
         if self.Hpe.ndim == 1:
             raise IndexError("this estimate has no runs axis")
         vals = {}
-        for name in (
-            "Hpe",
-            "Hpx",
-            "std_mag_Hpe",
-            "std_mag_Hpx",
-            "std_phase_Hpe",
-            "std_phase_Hpx",
-            "bias_Hpe",
-            "bias_Hpx",
-        ):
+        for name in ESTIMATE_ARRAYS:
             v = getattr(self, name)
             vals[name] = None if v is None else (v[i] if v.ndim > 1 else v)
         return FrequencyResponseEstimate(

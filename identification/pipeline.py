@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.episode import Episode
 from identification.errors import InputError
-from identification.frf import FrequencyResponseEstimate
+from identification.frf import ESTIMATE_ARRAYS, FrequencyResponseEstimate
 from identification.jsonio import to_jsonable
 from identification.orders import ArxOrders
 from identification.recipe import IdentificationSettings, load_recipe
@@ -186,14 +186,7 @@ def _mark(
     else:
         bad_f = np.broadcast_to(bad[:, None], est.Hpe.shape)
     changes: dict[str, Any] = {}
-    for name in (
-        "Hpe",
-        "Hpx",
-        "std_mag_Hpe",
-        "std_mag_Hpx",
-        "std_phase_Hpe",
-        "std_phase_Hpx",
-    ):
+    for name in ESTIMATE_ARRAYS:
         v = getattr(est, name)
         if v is not None:
             changes[name] = np.where(bad_f, np.nan, v)
