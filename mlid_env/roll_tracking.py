@@ -11,7 +11,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from mlid_env.forcing import random_phases
-from mlid_env.rendering import compensatory_frame
+from mlid_env.rendering import HumanRenderer, compensatory_frame
 from mlid_env.task import TrackingTask
 
 __all__ = ["RollTrackingEnv", "check_action"]
@@ -123,7 +123,10 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     control_weight=0.0, max_control=2.0, random_phases=False, run_in=8.08,
     measurement_time=None, target=None, disturbance=None, dt=0.01, Kc=4.0,
     target_scale=1.0, disturbance_scale=1.0, motion_gain=1.0, washout=None, plant=None,
-    render_mode=None)``; see :class:`~mlid_env.task.TrackingTask` for each. ``reset`` accepts
+    render_mode=None)``; ``render_mode="rgb_array"`` returns frames, ``"human"`` draws them
+    in a pygame window at ``metadata["render_fps"]`` (pygame-ce, ``pip install mlid[fly]``;
+    each ``reset`` and ``step`` draws, paced to that rate); see
+    :class:`~mlid_env.task.TrackingTask` for each. ``reset`` accepts
     ``options`` with ``target``, ``disturbance`` (:class:`~identification.multisine.Multisine`),
     ``run_in``, ``measurement_time`` [s] and ``random_phases`` (bool).
 
@@ -132,7 +135,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     * v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 100}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
 
     def __init__(
         self,
@@ -156,7 +159,9 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
                     raise TypeError(f"RollTrackingEnv got an unknown argument: {exc}") from None
                 raise
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None, 'rgb_array' or 'human'; got {render_mode!r}"
+            )
         self.render_mode = render_mode
         self.task = task
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -174,6 +179,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._ft: list[float] = []
         self._fd: list[float] = []
         self._ft_rate: list[float] = []
+        self._window: HumanRenderer | None = None
 
     # ---------------------------------------------------------------- API
     def reset(
@@ -216,6 +222,8 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         self._motion = task.discrete_motion()
         self._cue = self._motion.initial_state(0.0)
         self._felt = (0.0, 0.0)
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), {"t": 0.0, "target": target, "disturbance": disturbance}
 
     def step(
@@ -261,14 +269,28 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
             "u": u,
             "in_measurement": k >= task.run_in_steps,
         }
+        if self.render_mode == "human":
+            self.render()
         return obs, float(reward), False, self._k >= task.total_steps, info
 
     def render(self) -> NDArray[np.uint8] | None:
-        """The compensatory display (``render_mode="rgb_array"``), else ``None``."""
+        """The display: a frame (``"rgb_array"``), a window (``"human"``), else ``None``."""
+        e = self._ft[self._k] - self._x if self._ft else 0.0
+        if self.render_mode == "human":
+            if self._window is None:
+                self._window = HumanRenderer(fps=self.metadata["render_fps"])
+            self._window.draw(e)
+            return None
         if self.render_mode != "rgb_array":
             return None
-        e = self._ft[self._k] - self._x if self._ft else 0.0
         return compensatory_frame(e)
+
+    def close(self) -> None:
+        """Close the ``"human"`` window, if one is open."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        super().close()
 
     # ------------------------------------------------------------ helpers
     def _obs(self) -> NDArray[np.float64]:

@@ -29,7 +29,7 @@ from typing import Any
 
 from identification.checks import SignalWarning
 from identification.errors import MlidError
-from mlid.cli import compare, design, experiment, fit, identify, reproduce, simulate, train
+from mlid.cli import compare, design, experiment, fit, fly, identify, reproduce, simulate, train
 from mlid.cli.common import finite_float, nonneg_int, positive_int
 
 __all__ = ["build_parser", "main"]
@@ -83,6 +83,19 @@ def _add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         "--recipe",
         default="paper",
         help="identification recipe: 'paper' (the study's, default), 'default' or a recipe .json",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("process", "dask"),
+        default=None,
+        help="where chunks run: 'process' (a process pool, default) or 'dask' "
+        "(a Dask LocalCluster, or the --scheduler's cluster; pip install 'mlid[dask]')",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="a running Dask scheduler to run the chunks on (implies --executor dask)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars, no summary")
 
@@ -145,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
             experiment.add_experiment_arguments,
             experiment.run_experiment,
         ),
+        ("fly", "a person flies the task (display, stick)", fly.add_fly_arguments, fly.run_fly),
     ]
     for name, help_text, add_arguments, run in commands:
         p = sub.add_parser(name, help=help_text)

@@ -154,7 +154,7 @@ def test_bad_constructor_arguments() -> None:
     with pytest.raises(ValueError, match="Nyquist"):
         RollTrackingEnv(dt=0.2)
     with pytest.raises(ValueError, match="render_mode"):
-        RollTrackingEnv(render_mode="human")
+        RollTrackingEnv(render_mode="ansi")
     with pytest.raises(ValueError, match="num_envs"):
         RollTrackingVectorEnv(0)
     with pytest.raises(ValueError, match="positive integers"):
