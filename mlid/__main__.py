@@ -2,4 +2,5 @@
 
 from mlid.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # not again in a spawned worker (Dask's), which imports this module
+    raise SystemExit(main())

@@ -70,8 +70,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from mlid.report import write_report
-    from mlid.study import StudyError, StudySettings, run_study
+    from mlid.study import StudyError, StudySettings
 
     t0 = time.perf_counter()
     recipe, arx_rate = _recipe(args.recipe)
@@ -99,7 +98,44 @@ def _reproduce(args: argparse.Namespace) -> int:
             raise CliError(f"--sweep-remnant values must be in (0, 0.9]; got {bad}")
     out = Path(args.out)
     try:
-        result = run_study(settings, out, progress=not args.quiet)
+        with _executor(args) as executor:
+            return _run(args, settings, sweep_values, recipe, arx_rate, out, executor, t0)
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _executor(args: argparse.Namespace) -> Any:
+    """``--executor``/``--scheduler``: a Dask executor (closed on exit), or none (the study's
+    own process pool)."""
+    from contextlib import nullcontext
+
+    kind = getattr(args, "executor", None)
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None and kind == "process":
+        raise CliError("--scheduler runs the chunks on Dask; it cannot go with --executor process")
+    if kind != "dask" and scheduler is None:
+        return nullcontext(None)
+    from mlid.study import dask_executor
+
+    return dask_executor(scheduler)
+
+
+def _run(
+    args: argparse.Namespace,
+    settings: Any,
+    sweep_values: list[float],
+    recipe: Any,
+    arx_rate: float,
+    out: Path,
+    executor: Any,
+    t0: float,
+) -> int:
+    """The study, its report, the sweep and its report, on ``executor`` (``None``: a pool)."""
+    from mlid.report import write_report
+    from mlid.study import StudyError, StudySettings, run_study
+
+    try:
+        result = run_study(settings, out, executor=executor, progress=not args.quiet)
         # The main report first: a failing sweep must not lose it.
         summary = write_report(result, out, started=t0)
         sweep = []
@@ -116,7 +152,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                 recipe=recipe,
                 arx_rate=arx_rate,
             )
-            sweep.append((r, run_study(s_r, out / "sweep" / f"r{r:g}", progress=not args.quiet)))
+            s_dir = out / "sweep" / f"r{r:g}"
+            sweep.append((r, run_study(s_r, s_dir, executor=executor, progress=not args.quiet)))
     except StudyError as exc:
         raise CliError(str(exc)) from None
     if sweep:

@@ -14,11 +14,13 @@ ARX structure held for it), :mod:`~mlid.study.chunk` (one chunk's computation),
 :mod:`~mlid.study.chunk_file` (a chunk's file: settings key, row count, sha256, checks),
 :mod:`~mlid.study.workers` (the process pool whose workers die with their parent),
 :mod:`~mlid.study.leftovers` (temporary files of killed writers),
-:mod:`~mlid.study.runner` (executor, resume and what it refuses or repairs).
+:mod:`~mlid.study.runner` (executor, resume and what it refuses or repairs),
+:mod:`~mlid.study.cluster` (the chunks as Dask tasks, local or on a cluster; optional).
 """
 
 from mlid.study.chunk import ChunkResult, process_chunk
 from mlid.study.chunk_file import UnreadableChunkError
+from mlid.study.cluster import DaskChunkExecutor, dask_executor
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import (
     CHUNK_FORMAT,
@@ -52,6 +54,7 @@ __all__ = [
     "STUDY_TASK",
     "TRUE_THETA",
     "ChunkResult",
+    "DaskChunkExecutor",
     "ForcingSpectra",
     "MethodRuns",
     "RunStatistics",
@@ -63,6 +66,7 @@ __all__ = [
     "StudyWarning",
     "UnreadableChunkError",
     "choose_arx_orders",
+    "dask_executor",
     "process_chunk",
     "process_pool",
     "run_study",
