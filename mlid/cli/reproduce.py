@@ -120,6 +120,25 @@ def _executor(args: argparse.Namespace) -> Any:
     return dask_executor(scheduler)
 
 
+def _preload() -> Any:
+    """An ``on_chunk`` callback that imports matplotlib in a thread once the first chunk is
+    stored, while this process waits for the others (the report then starts drawing at once)."""
+    import threading
+
+    from mlid.report.figures import PRELOAD_THREAD, preload_matplotlib
+
+    started: list[threading.Thread] = []
+
+    def on_chunk(index: int) -> None:
+        if not started:
+            started.append(
+                threading.Thread(target=preload_matplotlib, name=PRELOAD_THREAD, daemon=True)
+            )
+            started[0].start()
+
+    return on_chunk
+
+
 def _run(
     args: argparse.Namespace,
     settings: Any,
@@ -135,7 +154,9 @@ def _run(
     from mlid.study import StudyError, StudySettings, run_study
 
     try:
-        result = run_study(settings, out, executor=executor, progress=not args.quiet)
+        result = run_study(
+            settings, out, executor=executor, progress=not args.quiet, on_chunk=_preload()
+        )
         # The main report first: a failing sweep must not lose it.
         summary = write_report(result, out, started=t0)
         sweep = []

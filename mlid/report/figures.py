@@ -48,6 +48,7 @@ __all__ = [
     "STUDY_FIGURES",
     "SWEEP_FIGURES",
     "draw_figures",
+    "preload_matplotlib",
     "study_figures",
     "sweep_figures",
 ]
@@ -291,8 +292,27 @@ def sweep_figures(sweep: Sweep, out: Path) -> dict[str, str]:
 
 
 # ------------------------------------------------------------------ drawing in parallel
+#: Seconds to draw each figure of the 10,000-run study (measured on a 2-core machine): the
+#: workers take the longest first, so that no long figure is left for the end.
+_DRAW_SECONDS = {"fig13": 0.84, "fig8": 0.76, "fig12": 0.67, "fig11": 0.63, "fig10": 0.48}
+
 #: What the forked figure workers draw from (set only while a pool is open).
 _FORKED: dict[str, Any] = {}
+
+
+#: Name of a thread running :func:`preload_matplotlib`; drawing waits for it to end.
+PRELOAD_THREAD = "mlid-preload-matplotlib"
+
+
+def preload_matplotlib() -> None:
+    """Import what drawing needs (matplotlib's ``Figure`` and Agg backend, about 0.5 s).
+
+    For a caller with idle time before the report, e.g. a thread started while the study's
+    chunks run (``mlid reproduce`` does so when the first chunk is stored), named
+    :data:`PRELOAD_THREAD` so that :func:`draw_figures` waits for it before it forks.
+    """
+    import matplotlib.figure  # noqa: F401
+    from matplotlib.backends import backend_agg  # noqa: F401
 
 
 def _forkable() -> bool:
@@ -335,20 +355,22 @@ def draw_figures(
     dict
         Figure key -> file name.
     """
+    for thread in threading.enumerate():
+        if thread.name == PRELOAD_THREAD:
+            thread.join()
     n = min(len(figures), workers or os.cpu_count() or 1)
     if n < 2 or not _forkable():
         for name, draw in figures.values():
             draw(data, out / name)
         return {key: name for key, (name, _) in figures.items()}
-    import matplotlib.figure  # noqa: F401  (imported once here, inherited by the workers)
-    from matplotlib.backends import backend_agg  # noqa: F401
-
+    preload_matplotlib()  # imported once here, inherited by the workers
     _FORKED.update(figures=figures, data=data)
     try:
         ctx = multiprocessing.get_context("fork")
         with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
             futures = [
-                pool.submit(_draw_forked, k, str(out / name)) for k, (name, _) in figures.items()
+                pool.submit(_draw_forked, k, str(out / figures[k][0]))
+                for k in sorted(figures, key=lambda k: -_DRAW_SECONDS.get(k, 0.0))
             ]
             for fut in futures:
                 fut.result()
