@@ -145,6 +145,38 @@ def _dt(value: Any) -> float:
     return check_dt(float(arr.reshape(())), error=EpisodeFormatError)
 
 
+#: Largest deviation of a recorded ``t`` from the uniform grid [samples] read as rounding of
+#: the time stamps (e.g. to 1 ms at 60 Hz: 0.03 samples), not as missing or extra samples
+#: (a dropped sample moves the stamps after it by a whole sample).
+T_ROUNDING_TOL = 0.1
+
+
+def _regular_time(
+    t: NDArray[np.float64], dt: float, notes: dict[str, Any]
+) -> tuple[NDArray[np.float64], float]:
+    """``t`` on its uniform grid where its stamps are only rounded (:data:`T_ROUNDING_TOL`).
+
+    A file's ``t`` written with few digits (milliseconds, 6 significant digits) is not
+    uniformly spaced to the sample; the grid ``t0 + k dt`` with ``dt`` the mean step (or, where
+    the mean rate is within 1e-4 of a whole number of Hz, that rate: the stamps' rounding
+    moves the mean step too) is used instead, and the largest deviation is stated in
+    ``metadata["t_regularised"]``. Larger deviations stay for the uniform-spacing check to
+    refuse.
+    """
+    exact = np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-9 * max(1.0, abs(t[-1])))
+    if exact:
+        return t, dt
+    fs = 1.0 / dt
+    if abs(fs - round(fs)) < 1e-4 * fs:  # rounded stamps of a whole-Hz recording
+        dt = 1.0 / round(fs)
+    grid = t[0] + dt * np.arange(t.size)
+    dev = float(np.max(np.abs(t - grid)))
+    if dev > T_ROUNDING_TOL * dt:
+        return t, dt
+    notes["t_regularised"] = {"max_deviation_s": dev, "dt": dt, "rule": "t0 + k dt"}
+    return grid, dt
+
+
 @dataclass(frozen=True, eq=False)
 class Episode:
     """The measurement window of one or more tracking runs.
@@ -507,6 +539,7 @@ class Episode:
                     raise EpisodeFormatError(
                         f"t must increase; its mean step is {dt:.6g} s (rows in reverse order?)"
                     )
+                t, dt = _regular_time(t, dt, notes)
         elif "dt" in data:
             dt = _dt(data["dt"])
             # MATLAB squeezes (1, samples) to (samples,) -- that is the same one run.

@@ -10,7 +10,7 @@ value is the bound's, not an estimate.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -128,7 +128,9 @@ class PilotModelFit:
             if self.on_bound[n]
         }
 
-    def crossovers(self, Kc: float = KC_DEFAULT) -> dict[str, Crossover]:
+    def crossovers(
+        self, Kc: float = KC_DEFAULT, hc: Callable[[Any], Any] | None = None
+    ) -> dict[str, Crossover]:
         """Crossover and phase margin of ``Hpe Hc`` and ``Hpx Hc`` of the fitted model.
 
         Parameters
@@ -136,11 +138,15 @@ class PilotModelFit:
         Kc : float
             Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per unit input]. The
             default is the seed paper's plant (Sec. V.A): pass the gain of the plant flown.
+        hc : callable, optional
+            ``hc(omega) -> Hc(j omega)`` for another controlled element (e.g. a recipe's
+            :meth:`~identification.recipe.IdentificationSettings.hc`); replaces ``Kc / s^2``.
         """
         p = self.parameters
+        plant = (lambda w: hc_frf(w, Kc)) if hc is None else hc
         return {
-            "Hpe": crossover_of(lambda w: p.Hpe(w) * hc_frf(w, Kc)),
-            "Hpx": crossover_of(lambda w: p.Hpx(w) * hc_frf(w, Kc)),
+            "Hpe": crossover_of(lambda w: p.Hpe(w) * plant(w)),
+            "Hpx": crossover_of(lambda w: p.Hpx(w) * plant(w)),
         }
 
     def to_json_dict(self) -> dict[str, Any]:

@@ -411,7 +411,12 @@ class FrequencyResponseEstimate:
         if not path.is_file():
             raise FileNotFoundError(f"no identification result at {str(path)!r}")
         try:
-            d = json.loads(path.read_text())
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise EstimateFormatError(
+                f"{path} is not a text file (expected the RESULT.json of mlid identify; an "
+                "episode file goes to mlid identify first)"
+            ) from None
         except json.JSONDecodeError as exc:
             raise EstimateFormatError(f"{path} is not valid JSON: {exc}") from exc
         try:

@@ -183,11 +183,18 @@ def _joined_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+#: Packages whose warnings are the user's to read: printed as one line, not as Python's
+#: ``file:line: Category: message`` with the source line.
+_OWN_PACKAGES = ("identification", "mlid_env", "agents", "mlid")
+
+
 def _show_warning(shown: Any) -> Any:
-    """``warnings.showwarning`` printing a :class:`SignalWarning` as ``mlid: warning: ...``."""
+    """``warnings.showwarning`` printing the project's own warnings (a :class:`SignalWarning`,
+    a ``NoCrossoverWarning``, ...) as one line ``mlid: warning: ...``."""
 
     def show(message: Any, category: type, *rest: Any, **kwargs: Any) -> None:
-        if issubclass(category, SignalWarning):
+        own = category.__module__.split(".")[0] in _OWN_PACKAGES
+        if issubclass(category, SignalWarning) or own:
             print(f"mlid: warning: {' '.join(str(message).split())}", file=sys.stderr)
         else:
             shown(message, category, *rest, **kwargs)

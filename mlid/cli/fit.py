@@ -77,9 +77,10 @@ def _usable(fit: PilotModelFit) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def _fit_inputs(est: Any, name: str) -> tuple[Any, Any]:
-    """The estimate at its usable frequencies (flagged ones are NaN) and the recipe's fit
-    settings (the recipe recorded in the result, else the defaults)."""
+def _fit_inputs(est: Any, name: str) -> tuple[Any, Any, Any]:
+    """The estimate at its usable frequencies (flagged ones are NaN), the recipe's fit
+    settings and the recipe's plant ``hc(omega)`` (the recipe recorded in the result, else the
+    defaults: the seed paper's ``4/s^2``)."""
     from identification.fit import FitSettings
     from identification.recipe import IdentificationSettings, RecipeError
 
@@ -107,14 +108,15 @@ def _fit_inputs(est: Any, name: str) -> tuple[Any, Any]:
             bias_Hpx=cut(est.bias_Hpx),
             flags={k: np.asarray(v)[keep] for k, v in est.flags.items()},
         )
-    settings = FitSettings()
+    recipe = IdentificationSettings.default()
     record = est.settings.get("recipe")
     if isinstance(record, dict):
         try:
-            settings = IdentificationSettings.from_dict(record, source=name).fit
+            recipe = IdentificationSettings.from_dict(record, source=name)
         except RecipeError as exc:
             raise CliError(f"{name}: its recorded recipe is not readable ({exc})") from None
-    return est, settings
+    settings = recipe.fit if isinstance(record, dict) else FitSettings()
+    return est, settings, recipe.hc
 
 
 def run_fit(args: argparse.Namespace) -> int:
@@ -142,7 +144,6 @@ def run_fit(args: argparse.Namespace) -> int:
     from identification.fit import fit_pilot_model
     from identification.frf import FrequencyResponseEstimate
     from identification.metrics import crossover
-    from identification.pilot_model import hc_frf
 
     result = in_path(args.result, "identification result")
     out = out_path(args.out, (".json",))
@@ -158,7 +159,7 @@ def run_fit(args: argparse.Namespace) -> int:
             raise CliError(f"--run {args.run}: {args.result} holds runs 0..{est.n_runs - 1}")
         est = est.run(args.run)
     n_all = est.omega.size
-    est, fit_settings = _fit_inputs(est, args.result)
+    est, fit_settings, plant = _fit_inputs(est, args.result)
     fit = fit_pilot_model(
         est.omega, est.Hpe, est.Hpx, est.std_mag_Hpe, est.std_mag_Hpx, settings=fit_settings
     )
@@ -174,8 +175,8 @@ def run_fit(args: argparse.Namespace) -> int:
     )
     d["frequencies_used"] = int(est.omega.size)
     d["frequencies_dropped"] = int(n_all - est.omega.size)
-    model = fit.crossovers()
-    hc = hc_frf(est.omega)
+    model = fit.crossovers(hc=plant)
+    hc = plant(est.omega)
     data = {"Hpe": crossover(est.omega, est.Hpe * hc), "Hpx": crossover(est.omega, est.Hpx * hc)}
     d["crossover_rad_s"] = {k: c.omega_c for k, c in model.items()}
     d["phase_margin_deg"] = {k: c.phase_margin_deg for k, c in model.items()}

@@ -185,24 +185,27 @@ def run_identify(args: argparse.Namespace) -> int:
     omega = parse_omega(args.omega) if args.omega else None
     columns = parse_columns(args.columns) if args.columns else None
     if args.method == "fc":
-        arx_only = {
+        why = {
+            "--omega": "FC estimates exist only at the input frequencies of the recording",
+            "--arx-orders": "FC has no model orders",
+            "--resample-to": "FC works at the recorded rate",
+            "--validate": "held-out prediction needs a model (ARX)",
+        }
+        given = {
             "--omega": args.omega,
             "--arx-orders": args.arx_orders,
             "--resample-to": args.resample_to,
             "--validate": args.validate,
         }
-        given = [flag for flag, value in arx_only.items() if value is not None]
-        if given:
-            raise CliError(
-                f"{', '.join(given)}: for --method arx only (FC estimates exist at the "
-                "input frequencies of the recorded data)"
-            )
+        for flag, value in given.items():
+            if value is not None:
+                raise CliError(f"{flag}: for --method arx only ({why[flag]})")
     recipe = effective_recipe(args)
     episode = Episode.load(episode_file, columns=columns)
     result = identify(episode, recipe, omega=omega, period=args.period)
     est = result.estimate(args.method)
     extra: dict[str, Any] = {"window": result.window, "notes": result.notes, "file": str(args.file)}
-    if result.arx is not None:
+    if result.arx is not None and args.method == "arx":
         arx = result.arx
         if arx.stable.size > 1:
             cv = cross_validation_vaf(arx)
@@ -242,13 +245,16 @@ def _report(args: argparse.Namespace, est: Any, result: Any, out: Any) -> None:
         f"recipe {result.recipe.name!r}"
     )
     for note in result.notes:
+        if args.method == "fc" and "ARX" in note:
+            continue  # the recipe ran ARX too; this file holds FC
         print(f"  {note}")
+    meaning = {"low_snr": "signal-to-noise ratio below 1: read with care"}
     for name, flag in est.flags.items():
         n = int(np.asarray(flag).sum())
         if n:
             print(
                 f"  flagged {name}: {n} of {np.asarray(flag).size} points "
-                "(NaN, or to be read with care)"
+                f"({meaning.get(name, 'NaN: no estimate there')})"
             )
     if result.arx is not None and args.method == "arx":
         vaf = np.asarray(result.arx.vaf_percent, dtype=float)

@@ -361,3 +361,23 @@ def test_lab_trial_file_to_window(tmp_path: Path) -> None:
     assert (info.start, info.period, info.periods, info.dropped) == (5.0, 20.0, 2, 300)
     assert info.source == "detected"
     assert_array_equal(window.x, y[:, 300:])
+
+
+def test_time_stamps_rounded_to_milliseconds_are_read_on_their_grid(tmp_path) -> None:
+    """A lab CSV whose t is written to 1 ms at 60 Hz (steps 0.016 and 0.017 s) is the uniform
+    60 Hz grid (known by construction), stated in the metadata; a dropped sample (a step of
+    two samples) is still refused."""
+    from tests.lab_trials import lab_trials
+
+    ep = lab_trials(1, plant="integrator", seed=1).episode
+    cols = [np.round(ep.t, 3)] + [getattr(ep, s)[0] for s in ("ft", "fd", "e", "u", "x")]
+    path = tmp_path / "ms.csv"
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header="t,ft,fd,e,u,x", comments="")
+    got = Episode.load(path)
+    assert got.dt == pytest.approx(1 / 60, rel=1e-12)
+    np.testing.assert_allclose(got.t, ep.t, atol=1e-12)
+    assert got.metadata["t_regularised"]["max_deviation_s"] <= 0.5e-3 + 1e-12
+    gap = np.delete(np.column_stack(cols), 1000, axis=0)
+    np.savetxt(path, gap, delimiter=",", header="t,ft,fd,e,u,x", comments="")
+    with pytest.raises(EpisodeFormatError, match="uniformly spaced"):
+        Episode.load(path)

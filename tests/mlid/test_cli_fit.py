@@ -84,3 +84,52 @@ def test_fit_skips_flagged_frequencies(tmp_path: Path, capsys) -> None:
     for name in FIT_PARAMETER_NAMES:
         # noise free, inside the bounds: the fit's minimum is the truth (solver tolerance)
         assert fit["parameters"][name] == pytest.approx(getattr(pilot, name), rel=1e-4)
+
+
+def test_fit_takes_the_plant_of_the_recorded_recipe(tmp_path: Path) -> None:
+    """The crossovers of FIT.json use the recipe's controlled element (known answer: the same
+    responses with Hc = 1.5/s instead of 4/s^2 cross over where |Hpe 1.5/s| = 1)."""
+    from identification.margins import crossover_of
+    from identification.recipe import IdentificationSettings
+
+    pilot = PilotModelParameters()
+    recipe = IdentificationSettings.default().replace(plant="integrator", Kc=1.5)
+    result = tmp_path / "result.json"
+    FrequencyResponseEstimate(
+        omega=OMEGA,
+        Hpe=pilot.Hpe(OMEGA),
+        Hpx=pilot.Hpx(OMEGA),
+        method="arx",
+        settings={"recipe": recipe.to_dict()},
+    ).save_json(result)
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(result), "--out", str(out), "--quiet"]) == 0
+    fit = json.loads(out.read_text())
+    expected = crossover_of(lambda w: pilot.Hpe(w) * 1.5 / (1j * w))
+    assert fit["crossover_rad_s"]["Hpe"] == pytest.approx(expected.omega_c, rel=1e-3)
+
+
+def test_fit_of_an_episode_file_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    """An episode (binary .npz) given to mlid fit: one line naming the file, no traceback."""
+    path = tmp_path / "episode.npz"
+    np.savez(path, u=np.zeros(8))
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", str(path), "--out", str(tmp_path / "f.json")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mlid: error: ") and "is not a text file" in err and str(path) in err
+    assert err.count("\n") == 1
+
+
+def test_the_projects_warnings_are_one_line(tmp_path: Path, capsys) -> None:
+    """A NoCrossoverWarning during mlid fit is printed as 'mlid: warning: ...', one line."""
+    pilot = PilotModelParameters()
+    w = OMEGA / 1000  # no crossover inside this band
+    result = tmp_path / "result.json"
+    FrequencyResponseEstimate(omega=w, Hpe=pilot.Hpe(w), Hpx=pilot.Hpx(w), method="fc").save_json(
+        result
+    )
+    assert main(["fit", str(result), "--out", str(tmp_path / "f.json"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line]
+    assert lines and all(line.startswith("mlid: warning: ") for line in lines), err
