@@ -1,15 +1,22 @@
-"""The whole Monte Carlo study against a plain per-run pipeline.
+"""The whole Monte Carlo study against a plain per-run pipeline, and Dask against the pool.
 
 *study*: :func:`mlid.study.run_study` + :func:`mlid.report.write_report` for ``--runs``
 runs (default 10,000: simulate, FC, ARX, both fits, statistics, figures), in a fresh
 temporary directory, with the default process pool (one worker per core). Prints wall time,
-stage times and peak memory (this process plus its workers, sampled from ``/proc``).
+each stage's time (the report's included) and peak memory (this process plus its workers,
+sampled from ``/proc``).
 
 *baseline*: per run, a single-env simulation loop (``RollTrackingEnv`` + single-env pilot),
 ``fc_identify`` and ``arx_identify`` of that run, and ``fit_pilot_model`` (scipy
 ``least_squares``) for each estimate; timed on ``--baseline-runs`` runs and extrapolated.
 
-Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3]``
+*dask* (``--dask-runs``, default 2,000; 0 skips it; needs ``mlid[dask]``): the same study
+through the process pool, through a Dask ``LocalCluster`` of one worker per core (cluster
+start included), and through the cluster again with one worker killed (SIGKILL) as the first
+chunk is stored; prints the wall times side by side and whether the three ``table3.csv``
+files are byte-identical.
+
+Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3] [--dask-runs 2000]``
 """
 
 from __future__ import annotations
@@ -72,9 +79,52 @@ def study(runs: int) -> tuple[float, dict]:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         result = run_study(StudySettings(runs=runs), tmp, progress=False)
-        summary = write_report(result, tmp)
+        summary = write_report(result, tmp, started=t0)
         wall = time.perf_counter() - t0
     return wall, summary
+
+
+def dask_against_pool(runs: int) -> None:
+    """Wall times and table3.csv of the pool, of Dask, and of Dask losing a worker."""
+    import signal
+
+    from mlid.report import write_report
+    from mlid.study import StudySettings, dask_executor, run_study
+
+    settings = StudySettings(runs=runs)
+    tables, walls = {}, {}
+
+    def one(label: str, make: object, kill: bool = False) -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            with make() as ex:  # type: ignore[operator]
+                killed: list[int] = []
+
+                def on_chunk(index: int) -> None:
+                    if kill and not killed:
+                        busy = [w for w, t in ex.client.processing().items() if t]
+                        pid = ex.client.run(os.getpid, workers=busy[:1])[busy[0]]
+                        os.kill(pid, signal.SIGKILL)
+                        killed.append(pid)
+
+                result = run_study(settings, tmp, executor=ex, progress=False, on_chunk=on_chunk)
+            write_report(result, tmp, started=t0)
+            walls[label] = time.perf_counter() - t0
+            with open(os.path.join(tmp, "table3.csv"), "rb") as fh:
+                tables[label] = fh.read()
+            if kill and not killed:
+                print(f"  ({label}: no worker was busy when the first chunk was stored)")
+
+    from contextlib import nullcontext
+
+    one("process pool", lambda: nullcontext(None))
+    one("dask LocalCluster", lambda: dask_executor())
+    one("dask, a busy worker killed at chunk 1", lambda: dask_executor(), kill=True)
+    print(f"Dask against the process pool, {runs} runs (study + report, cluster start included):")
+    first = next(iter(tables.values()))
+    for label, wall in walls.items():
+        same = "identical" if tables[label] == first else "DIFFERENT"
+        print(f"  {label:45s} {wall:6.1f} s wall, table3.csv {same}")
 
 
 def baseline(runs: int) -> float:
@@ -139,17 +189,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10_000)
     parser.add_argument("--baseline-runs", type=int, default=3)
+    parser.add_argument("--dask-runs", type=int, default=2000)
     args = parser.parse_args()
     with TreeMemory() as mem:
         wall, summary = study(args.runs)
-    per_run = baseline(args.baseline_runs)
-    print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 60 s)")
+    print(f"study of {args.runs} runs: {wall:.1f} s wall (issue 13's target <= 12 s)")
     for k, v in summary["stage_seconds"].items():
         print(f"  {k:45s} {v:8.2f} s")
-    print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB (target < 4 GiB)")
-    print(f"baseline per-run pipeline: {per_run:.2f} s/run -> {per_run * args.runs:.0f} s")
-    print(f"speed-up: {per_run * args.runs / wall:.1f}x")
+    print(f"  {'report (wall)':45s} {summary['wall_seconds']['report']:8.2f} s (target <= 1.5 s)")
+    print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB (target <= 2 GiB)")
     print(f"Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+    if args.baseline_runs > 0:
+        per_run = baseline(args.baseline_runs)
+        print(f"baseline per-run pipeline: {per_run:.2f} s/run -> {per_run * args.runs:.0f} s")
+        print(f"speed-up: {per_run * args.runs / wall:.1f}x")
+    if args.dask_runs > 0:
+        dask_against_pool(args.dask_runs)
 
 
 if __name__ == "__main__":
