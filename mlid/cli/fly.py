@@ -6,7 +6,8 @@ joystick or gamepad (``--input joystick``, the default; ``--device``, ``--axis``
 ``--invert``, ``--gain``), the mouse or the keyboard, after a calibration screen; the trials
 land in ``DIR/ID/<condition>/`` (:mod:`mlid.fly.session`). ``mlid fly --review DIR``
 identifies a session's trials and draws them against the pilot model (:mod:`mlid.fly.review`).
-``--headless`` uses SDL's dummy video driver and a scripted stick (a demonstration).
+``--headless`` uses SDL's dummy video driver, the fast clock and the pilot model (Table 1,
+no motion) as a scripted stick: a demonstration that writes a session in seconds.
 """
 
 from __future__ import annotations
@@ -42,7 +43,9 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--review", default=None, metavar="DIR", help="identify a session folder")
     p.add_argument("--recipe", default=None, help="recipe of --review (default 'default')")
     p.add_argument(
-        "--headless", action="store_true", help="no window, a scripted stick (a demonstration)"
+        "--headless",
+        action="store_true",
+        help="no window, fast clock, the pilot model as the stick (a demonstration)",
     )
 
 
@@ -52,6 +55,22 @@ def _review(args: argparse.Namespace) -> int:
     for r in review_session(args.review, args.recipe):
         print(f"{r.condition}: {r.trials} trials averaged, ARX VAF {r.arx_vaf:.1f} % -> {r.figure}")
     return 0
+
+
+def _scripted_pilot(display: object, mapping: object, dt: float) -> object:
+    """The Table 1 pilot model without motion (``Km = 0``) as a scripted stick."""
+    import dataclasses
+
+    from agents.pilot_model import PilotModelPilot
+    from identification.pilot_model import PilotModelParameters
+    from mlid.fly.inputs import ScriptedDevice
+
+    pilot = PilotModelPilot(
+        dataclasses.replace(PilotModelParameters(), Km=0.0), dt=dt, obs_names=("e",)
+    )
+    return ScriptedDevice(
+        lambda e: float(pilot.control([e])[0]) / 2.0, display=display, mapping=mapping
+    )
 
 
 def run_fly(args: argparse.Namespace) -> int:
@@ -73,7 +92,8 @@ def run_fly(args: argparse.Namespace) -> int:
         raise CliError(f"mlid fly needs {', '.join('--' + m for m in missing)} (or --review DIR)")
     from mlid.experiment import load_protocol
     from mlid.fly import display as fly_display
-    from mlid.fly.inputs import AxisMapping, ScriptedDevice, calibrate, open_device
+    from mlid.fly.inputs import AxisMapping, calibrate, open_device
+    from mlid.fly.realtime import FastClock
     from mlid.fly.session import check_out_dir, run_session
 
     protocol = load_protocol(in_path(args.protocol, "PROTOCOL"))
@@ -85,9 +105,11 @@ def run_fly(args: argparse.Namespace) -> int:
     display = fly_display.Display(size=args.size, gain=args.display_gain)
     mapping = AxisMapping(0.0, args.gain, args.invert)
     try:
+        clock = None
         if args.headless:
-            device = ScriptedDevice(lambda e: 0.5 * e, display=display, mapping=mapping)
+            device = _scripted_pilot(display, mapping, protocol.task["dt"])
             keys: list[str] | None = ["space"] * 1000
+            clock = FastClock()
         else:
             device = open_device(
                 args.input, display, protocol.task["dt"], index=args.device, axis=args.axis,
@@ -99,7 +121,7 @@ def run_fly(args: argparse.Namespace) -> int:
         conditions = [args.condition] if args.condition else None
         result = run_session(
             protocol, args.subject, out, device, display, conditions=conditions,
-            trials=args.trials, keys=keys,
+            trials=args.trials, keys=keys, clock=clock,
         )  # fmt: skip
     finally:
         display.close()
