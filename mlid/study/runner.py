@@ -64,7 +64,7 @@ from mlid.study.leftovers import remove_leftovers
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import CHUNK_FORMAT, RUN_STATUS, StudyResult, StudyRuns
 from mlid.study.settings import StudyError, StudySettings, StudyWarning
-from mlid.study.workers import process_pool, warm_up
+from mlid.study.workers import process_pool
 
 __all__ = ["run_study"]
 
@@ -110,31 +110,9 @@ def run_study(
     out = Path(out)
     t_start = time.perf_counter()
     stored = _prepare_dir(out, settings)
-    remove_leftovers(out)
-    remove_leftovers(out / "chunks")
-    own = executor is None
-    if executor is None:
-        # Started before the order selection, so that the workers' imports overlap it.
-        executor = process_pool()
-        warm_up(executor)
-    try:
-        return _run(settings, out, stored, executor, progress, on_chunk, t_start)
-    finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
-
-
-def _run(
-    settings: StudySettings,
-    out: Path,
-    stored: dict[str, Any] | None,
-    executor: cf.Executor,
-    progress: bool,
-    on_chunk: Callable[[int], None] | None,
-    t_start: float,
-) -> StudyResult:
-    """:func:`run_study` once its directory is checked and its executor is up."""
     chunk_dir = out / "chunks"
+    remove_leftovers(out)
+    remove_leftovers(chunk_dir)
     t0 = time.perf_counter()
     if settings.arx_orders is not None:
         arx_orders = settings.arx_orders
@@ -152,7 +130,18 @@ def _run(
     }
     atomic_write_text(out / "study.json", dumps(meta, indent=1))
     todo = [i for i in range(settings.n_chunks) if i not in done]
-    _run_chunks(settings, arx_orders, todo, chunk_dir, executor, progress, on_chunk)
+    own = executor is None
+    if own and todo:
+        # Forked after the order selection, the pool's workers inherit this process's imports
+        # and its cached noise-free run (agents.simulation.deterministic_part, about 1 s
+        # each) instead of computing them again.
+        executor = process_pool()
+    try:
+        if todo:
+            _run_chunks(settings, arx_orders, todo, chunk_dir, executor, progress, on_chunk)
+    finally:
+        if own and executor is not None:
+            executor.shutdown(wait=True, cancel_futures=True)
     parts, seconds = zip(
         *(
             read_chunk(chunk_path(chunk_dir, i), settings, arx_orders, i)

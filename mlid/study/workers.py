@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 
-__all__ = ["WATCH_INTERVAL", "process_alive", "process_pool", "warm_up"]
+__all__ = ["WATCH_INTERVAL", "process_alive", "process_pool"]
 
 #: Seconds between two looks of a worker's watchdog at its parent.
 WATCH_INTERVAL = 0.5
@@ -48,30 +48,6 @@ def process_pool(max_workers: int | None = None) -> cf.ProcessPoolExecutor:
         initializer=_init_worker,
         initargs=(os.getpid(),),
     )
-
-
-def warm_up(executor: cf.Executor) -> None:
-    """Have ``executor``'s workers import the chunk's modules now, without waiting for them.
-
-    One task per worker (``executor._max_workers``, or the core count), returned at once:
-    the imports (about a second per worker) then overlap what the caller does next, e.g. the
-    study's ARX order selection, instead of delaying the first chunks.
-
-    Parameters
-    ----------
-    executor : concurrent.futures.Executor
-        Usually :func:`process_pool`'s.
-    """
-    n = getattr(executor, "_max_workers", None) or os.cpu_count() or 1
-    for _ in range(n):
-        executor.submit(_import_chunk_modules)
-
-
-def _import_chunk_modules() -> None:
-    import agents.simulation  # noqa: F401
-    import identification.fit
-    import identification.pipeline  # noqa: F401
-    import mlid.study.chunk  # noqa: F401
 
 
 def process_alive(pid: int) -> bool:
