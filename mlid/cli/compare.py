@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from mlid.cli.common import CliError, in_path, out_dir
+from mlid.cli.common import CliError, in_path, out_dir, parse_columns
 
 __all__ = ["add_compare_arguments", "run_compare"]
 
@@ -46,6 +46,13 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
     )
     for flag in ("--arx-orders", "--arx-rate"):
         parser.add_argument(flag, default=None, help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--columns", help="the files' column names: ft=ref,fd=dis,u=inp,x=y (as mlid identify)"
+    )
+    parser.add_argument(
+        "--plant",
+        help="the controlled element: NAME[,KC[,A]] (as mlid identify; default the recipe's)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no summary")
 
 
@@ -115,7 +122,12 @@ def run_compare(args: argparse.Namespace) -> int:
     labels = _parse_labels(getattr(args, "labels", None), len(files))
     recipe = _recipe(args)
     out = out_dir(args.out)
-    result = compare_pilots(files, labels, recipe=recipe)
+    if args.plant:
+        from mlid.cli.identify import parse_plant
+
+        recipe = recipe.replace(**parse_plant(args.plant))
+    columns = parse_columns(args.columns) if args.columns else None
+    result = compare_pilots(files, labels, recipe=recipe, columns=columns)
     paths = result.save(out)
     if not getattr(args, "quiet", False):
         print(
@@ -136,4 +148,10 @@ def run_compare(args: argparse.Namespace) -> int:
             )
         for path in paths.values():
             print(f"  wrote {path}")
+    if all(p.fc is None and (p.arx is None or p.arx_stable is False) for p in result.pilots):
+        first = result.pilots[0]
+        raise CliError(
+            f"no pilot could be identified by FC or ARX (the first: {first.label}: "
+            f"{first.reason}); the reasons are in {paths.get('markdown', out)}"
+        )
     return 0

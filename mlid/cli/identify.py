@@ -19,7 +19,13 @@ from mlid.cli.common import (
     positive_float,
 )
 
-__all__ = ["add_identify_arguments", "effective_recipe", "parse_omega", "run_identify"]
+__all__ = [
+    "add_identify_arguments",
+    "effective_recipe",
+    "parse_omega",
+    "parse_plant",
+    "run_identify",
+]
 
 
 def add_identify_arguments(p: argparse.ArgumentParser) -> None:
@@ -90,7 +96,7 @@ def effective_recipe(args: argparse.Namespace) -> Any:
     if args.method not in recipe.methods:
         changes["methods"] = (*recipe.methods, args.method)
     if args.plant:
-        changes.update(_parse_plant(args.plant))
+        changes.update(parse_plant(args.plant))
     if args.average:
         changes["average"] = True
     if args.arx_orders:
@@ -106,7 +112,7 @@ def effective_recipe(args: argparse.Namespace) -> Any:
         raise CliError(f"--plant: {exc}") from None
 
 
-def _parse_plant(text: str) -> dict[str, Any]:
+def parse_plant(text: str) -> dict[str, Any]:
     """``--plant NAME[,KC[,A]]``: the controlled element for FC's uncertainty (Eqs. 6, 7, 10)."""
     from identification.pilot_model import PLANTS
 

@@ -102,11 +102,11 @@ __all__ = [
 ]
 
 
-def _load(item: Any, index: int) -> tuple[Episode, str]:
+def _load(item: Any, index: int, columns: Any = None) -> tuple[Episode, str]:
     if isinstance(item, Episode):
         return item, "in-memory"
     if isinstance(item, (str, os.PathLike)):
-        return Episode.load(item), str(item)
+        return Episode.load(item, columns=columns), str(item)
     raise TypeError(
         f"episodes[{index}] must be an Episode or a path to an episode file; "
         f"got {type(item).__name__}"
@@ -173,6 +173,7 @@ def compare_pilots(
     *,
     recipe: IdentificationSettings | str | None = None,
     Kc: float = KC_DEFAULT,
+    columns: dict[str, str] | None = None,
     **removed: Any,
 ) -> PilotComparison:
     """Identify every pilot the same way and compare (see the module docstring for the steps).
@@ -192,6 +193,9 @@ def compare_pilots(
         ``"paper"``) or a recipe ``.json``; the default recipe when left out. The runs are
         averaged whatever it says (:func:`compare_recipe`); its ``fit`` settings are the
         pilot-model fit's.
+    columns : dict, optional
+        The files' column names for the signals (``{"ft": "ref", ...}``, as
+        :meth:`identification.episode.Episode.load` takes them), for every file.
     Kc : float
         Gain of the controlled element ``Hc = Kc / s^2`` [rad/s^2 per control unit], for the
         crossovers.
@@ -235,8 +239,11 @@ def compare_pilots(
     if not items:
         raise CompareError("compare_pilots needs at least 1 episode (or episode file); got none")
     used, Kc = compare_recipe(recipe), check_Kc(Kc)
+    if Kc != KC_DEFAULT and used.Kc == KC_DEFAULT:
+        used = used.replace(Kc=Kc)  # one controlled element: the recipe's, recorded with it
+    Kc = used.Kc
     names = _check_labels(labels, len(items))
-    loaded = [_load(item, i) for i, item in enumerate(items)]
+    loaded = [_load(item, i, columns) for i, item in enumerate(items)]
     if names is None:
         names = _unique(
             [

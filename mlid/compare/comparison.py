@@ -40,6 +40,18 @@ FILES = {"markdown": "compare.md", "json": "compare.json", "bode": "bode.png"}
 _SOURCE_TITLE = {"arx": "ARX, dense grid", "fit": "fitted model", "fc": "FC points"}
 
 
+def _plant_text(settings: dict[str, Any]) -> str:
+    """The recipe's controlled element as a formula (``4/s^2``, ``1.5/s``, ``4/(s(s+2))``)."""
+    rec = settings.get("recipe") or {}
+    kc = float(rec.get("Kc", settings.get("Kc", KC_DEFAULT)))
+    plant = rec.get("plant", "double-integrator")
+    if plant == "integrator":
+        return f"{kc:g}/s"
+    if plant == "integrator-lag":
+        return f"{kc:g}/(s(s+{float(rec.get('plant_pole', 0.0)):g}))"
+    return f"{kc:g}/s^2"
+
+
 def format_value(v: Any, digits: int = 4) -> str:
     """A table cell: ``"n/a"`` for a missing or non-finite number, ``"yes"``/``"no"`` for bools.
 
@@ -169,7 +181,7 @@ class PilotComparison:
             "FC (Sec. III) and MISO ARX (Sec. IV) at the same detected input frequencies, the "
             "ARX rate and structure chosen by the recipe for each pilot (below); the pilot "
             "model fitted to the ARX estimate at the input frequencies; crossovers of `Hpe Hc` "
-            f"and `Hpx Hc` with `Hc = {s.get('Kc', KC_DEFAULT):g}/s^2`.",
+            f"and `Hpx Hc` with `Hc = {_plant_text(s)}`.",
             "",
             f"| quantity | {heads} |",
             "|---|" + "---|" * n_pilots,

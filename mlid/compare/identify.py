@@ -26,7 +26,7 @@ from identification.fit import PilotModelFit, fit_pilot_model
 from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import to_jsonable
 from identification.metrics import Crossover, NoCrossoverWarning, crossover
-from identification.pilot_model import KC_DEFAULT, hc_frf
+from identification.pilot_model import KC_DEFAULT
 from identification.pipeline import ArxResult, identify
 from identification.recipe import IdentificationSettings, load_recipe
 from mlid.compare.pilot import (
@@ -203,9 +203,9 @@ def _fit_warnings(steps: _Steps, fit: PilotModelFit) -> None:
         steps.warn("fit: the solver stopped on its iteration limit")
 
 
-def _open_loops(est: FrequencyResponseEstimate, Kc: float) -> dict[str, Crossover]:
+def _open_loops(est: FrequencyResponseEstimate, plant: Any) -> dict[str, Crossover]:
     """Crossover of ``H Hc`` from a sampled estimate (interpolated in log frequency)."""
-    hc = hc_frf(est.omega, Kc)
+    hc = plant(est.omega)
     return {r: crossover(est.omega, getattr(est, r) * hc) for r in RESPONSES}
 
 
@@ -213,16 +213,17 @@ def _all_crossovers(
     steps: _Steps,
     estimates: dict[str, FrequencyResponseEstimate | None],
     fit: PilotModelFit | None,
-    Kc: float,
+    plant: Any,
 ) -> dict[str, dict[str, Crossover]]:
-    """Step 4: the crossovers of every source that exists."""
+    """Step 4: the crossovers of every source that exists (``plant(omega)``: the recipe's
+    controlled element)."""
     out: dict[str, dict[str, Crossover]] = {}
     for src in SOURCES:
         est = estimates.get(src)
         if src == "fit":
-            fn = None if fit is None else (lambda f=fit: f.crossovers(Kc))
+            fn = None if fit is None else (lambda f=fit: f.crossovers(hc=plant))
         else:
-            fn = None if est is None else (lambda e=est: _open_loops(e, Kc))
+            fn = None if est is None else (lambda e=est: _open_loops(e, plant))
         if fn is None:
             continue
         c = steps(f"{src} crossover", fn, ignore=(NoCrossoverWarning,))
@@ -385,6 +386,8 @@ def identify_pilot(
         For an unknown recipe or a bad recipe file.
     """
     recipe, Kc = compare_recipe(recipe), check_Kc(Kc)
+    if Kc != KC_DEFAULT and recipe.Kc == KC_DEFAULT:
+        recipe = recipe.replace(Kc=Kc)  # the one controlled element: the recipe's
     steps = _Steps()
     fc: FrequencyResponseEstimate | None = None
     arx_result: ArxResult | None = None
@@ -410,7 +413,7 @@ def identify_pilot(
         )
     if fit is not None:
         _fit_warnings(steps, fit)
-    cross = _all_crossovers(steps, {"arx": arx_dense, "fc": fc}, fit, Kc)
+    cross = _all_crossovers(steps, {"arx": arx_dense, "fc": fc}, fit, recipe.hc)
     extrapolated = _extrapolated(steps, cross, w_in)
     arx_ok = arx if usable else None
     hpx_z, hpx_nonzero = _hpx_significance(fc, arx_ok)

@@ -475,3 +475,38 @@ def test_mlid_compare_recipe(pilot_runs: Episode, tmp_path: Path, capsys) -> Non
         d["pilots"][0]["arx"]["Hpe"]
         == json.loads(json.dumps(ref.arx.estimate.to_json_dict()))["Hpe"]
     )
+
+
+def test_cli_compare_reads_other_column_names_and_the_plant(tmp_path: Path, capsys) -> None:
+    """A lab CSV with its own column names (--columns) and an integrator plant (--plant): the
+    crossover of the fitted model is that of the recipe's 1.5/s (known by construction)."""
+    from mlid.cli import main
+    from tests.lab_trials import write_csv
+
+    lt = lab_trials(1, plant="integrator", seed=3)
+    path = write_csv(tmp_path / "lab.csv", lt.episode)
+    text = path.read_text().replace("t,ft,fd,e,u,x", "time,ref,dist,err,stick,roll", 1)
+    path.write_text(text)
+    out = tmp_path / "cmp"
+    argv = ["compare", str(path), "--out", str(out), "--quiet", "--plant", "integrator,1.5"]
+    argv += ["--columns", "t=time,ft=ref,fd=dist,e=err,u=stick,x=roll"]
+    assert main(argv) == 0
+    d = json.loads((out / "compare.json").read_text())
+    assert d["recipe"]["plant"] == "integrator" and d["recipe"]["Kc"] == 1.5
+    assert "`Hc = 1.5/s`" in (out / "compare.md").read_text()
+
+
+def test_cli_compare_fails_when_every_pilot_fails(tmp_path: Path, capsys) -> None:
+    """The paper recipe takes a 45 s lab trial as given: FC sees leakage, every pilot fails:
+    exit status 2 with one line naming the reason (the report is still written)."""
+    from mlid.cli import main
+
+    lt = lab_trials(2, plant="integrator", seed=3)
+    path = lt.episode.save(tmp_path / "lab.npz")
+    out = tmp_path / "cmp"
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", str(path), "--out", str(out), "--recipe", "paper", "--quiet"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mlid: error: no pilot could be identified") and "leakage" in err
+    assert (out / "compare.md").exists()
