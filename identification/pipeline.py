@@ -502,8 +502,9 @@ def select_recipe_window(
     try:
         ep, info = select_window(episode, period=period)
     except WindowError as exc:
-        if recipe.window == "last-periods":
-            raise
+        known = period is not None or episode.target is not None or episode.disturbance is not None
+        if recipe.window == "last-periods" or known:
+            raise  # the period is known: a record that cannot hold it is the user's to fix
         notes.append(f"window: the record as given, {episode.n_samples} samples ({exc})")
         return episode, None
     notes.append(

@@ -217,3 +217,15 @@ def test_stability_flag_agrees_with_the_roots_of_a(noisy) -> None:
 def test_not_an_episode_is_refused() -> None:
     with pytest.raises(TypeError, match="episode must be an Episode; got dict"):
         identify({"u": [1.0]})  # type: ignore[arg-type]
+
+
+def test_a_given_period_longer_than_the_record_is_refused_by_name() -> None:
+    """The default recipe's window falls back to the record as given only where the period
+    must be detected; a period the user gives (or definitions carry) that the record cannot
+    hold is the window's clear error, not FC's leakage message."""
+    from identification.window import WindowError
+    from tests.lab_trials import lab_trials
+
+    ep = lab_trials(1, plant="integrator", seed=1, trial_s=15.0).episode
+    with pytest.raises(WindowError, match=r"shorter than one forcing period \(20 s\)"):
+        identify(ep, period=20.0)
