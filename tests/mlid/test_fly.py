@@ -430,3 +430,40 @@ def test_review_and_compare_read_the_session_unchanged(protocol, display, tmp_pa
     assert main(["compare", *files, "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
     assert Path(tmp_path / "cmp").is_dir()
     assert task.measurement_steps == 1000
+
+
+def test_a_session_is_analysed_by_mlid_experiment_as_a_recorded_subject(
+    protocol, display, tmp_path
+):
+    """Straight to analysis (issue 12): the session's files, named in the protocol by the
+    subject.toml snippet the session writes, are a recorded subject of ``mlid experiment``:
+    every condition's trials are loaded (the files' own signals, by construction) and
+    identified by the protocol's recipe."""
+    from identification.episode import Episode
+    from mlid.experiment import load_protocol, run_experiment
+
+    # A "person": the pilot model's proportional part on the error shown, through the stick.
+    device = ScriptedDevice(lambda e: float(np.clip(0.6 * e, -1, 1)), display=display)
+    run_session(
+        protocol, "P9", tmp_path, device, display, clock=FastClock(), keys=["space"] * 10,
+        countdown=0,
+    )  # fmt: skip
+    snippet = (tmp_path / "P9" / "subject.toml").read_text()
+    text = (protocol.source.read_text() + "\n" + snippet).replace(
+        'forcing = "design.json"', f'forcing = "{protocol.source.parent / "design.json"}"'
+    )
+    path = tmp_path / "with_person.toml"
+    path.write_text(text)
+    from mlid.experiment.runner import run_cells
+
+    person = load_protocol(path)
+    run = run_cells(person, tmp_path / "exp", workers=1, progress=False)
+    cells = [c for c in run if c.subject == "P9"]
+    assert sorted(c.condition for c in cells) == ["DF", "DR"]
+    for c in cells:
+        files = sorted((tmp_path / "P9" / c.condition).glob("*.npz"))
+        assert len(files) == 2 and c.source == "recorded"
+        np.testing.assert_array_equal(np.atleast_2d(c.episode.u)[0], Episode.load(files[0]).u)
+    analysis = run_experiment(person, tmp_path / "exp", workers=1)
+    done = [c for c in analysis.cells if c.subject == "P9"]
+    assert len(done) == 2 and all(c.identification.fc is not None for c in done)
