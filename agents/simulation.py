@@ -453,7 +453,6 @@ def iter_pilot_model_chunks(
     chunk_size: int = 2000,
     remnant_scaling: str = "per-run",
     remnant_definition: str = "n",
-    metadata: dict[str, Any] | None = None,
 ) -> Iterator[Episode]:
     """Monte Carlo runs of the pilot model, yielded as episodes of at most ``chunk_size`` runs.
 
@@ -492,10 +491,6 @@ def iter_pilot_model_chunks(
         with Table 1, since the loop amplifies the remnant near 4 rad/s);
         ``"contribution"``: ``var(u_n) = r var(u)``, the share of the control power the
         remnant contributes (the paper's reading in Sec. V.B.6), reachable for any ``r < 1``.
-    metadata : dict, optional
-        More provenance for the episodes' ``metadata`` (e.g. a study's run indices), added
-        here rather than by ``dataclasses.replace`` afterwards, which would check every
-        signal of the chunk again.
 
     Yields
     ------
@@ -523,7 +518,6 @@ def iter_pilot_model_chunks(
         "run_in": task.run_in,
         "dt": task.dt,
         "task": task.to_dict(),
-        **(metadata or {}),
     }
     nm = task.measurement_steps
     g_common = None

@@ -158,18 +158,20 @@ def _simulate(settings: StudySettings, index: int) -> Episode:
     """Chunk ``index``'s runs of the pilot model; ``metadata["study_runs"]``: their indices."""
     from agents.simulation import simulate_pilot_model
 
-    first = index * settings.chunk_size
-    runs = settings.chunk_runs(index)
-    return simulate_pilot_model(
-        runs,
+    ep = simulate_pilot_model(
+        settings.chunk_runs(index),
         task=STUDY_TASK,
         remnant_ratio=settings.remnant_ratio,
         seed=[settings.seed, index],
         remnant_definition=settings.remnant_definition,
         chunk_size=settings.chunk_size,
         steady_state=settings.steady_state,
-        metadata={"study_runs": list(range(first, first + runs))},
     )
+    first = index * settings.chunk_size
+    # Into the fresh episode's own metadata dict: dataclasses.replace would check every signal
+    # of the chunk again (0.15 s per 1000 runs).
+    ep.metadata["study_runs"] = list(range(first, first + ep.n_runs))
+    return ep
 
 
 def _identify_fc(ep: Episode, recipe: IdentificationSettings) -> FrequencyResponseEstimate:
