@@ -73,8 +73,7 @@ def test_scale_factors_reach_the_task() -> None:
     from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
     from mlid_env.task import TrackingTask
 
-    if "target_scale" not in {f.name for f in dataclasses.fields(TrackingTask)}:
-        pytest.skip("TrackingTask has no scale factors yet")
+    assert "target_scale" in {f.name for f in dataclasses.fields(TrackingTask)}
     p = load_protocol(SEC6)
     dist = build_task(p, p.condition("DR"))
     targ = build_task(p, p.condition("TF"))
