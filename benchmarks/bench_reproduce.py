@@ -24,52 +24,60 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
-import threading
 import time
 
 import numpy as np
 
+#: The memory sampler, run as its own process: a thread here would keep the report from
+#: drawing its figures in forked workers (mlid.report.figures draws in turn while other
+#: threads are alive), and its /proc scans would compete for this process's GIL.
+_SAMPLER = """
+import os, select, sys
+root, me, peak = int(sys.argv[1]), os.getpid(), 0
+page = os.sysconf("SC_PAGE_SIZE")
+while not select.select([sys.stdin], [], [], 0.05)[0]:  # until this process's stdin closes
+    children, rss = {}, {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{pid}/statm") as fh:
+                rss[int(pid)] = int(fh.read().split()[1]) * page
+        except (OSError, ValueError, IndexError):
+            continue
+        children.setdefault(ppid, []).append(int(pid))
+    total, todo = 0, [root]
+    while todo:
+        p = todo.pop()
+        total += rss.get(p, 0) if p != me else 0
+        todo += children.get(p, [])
+    peak = max(peak, total)
+print(peak)
+"""
+
 
 class TreeMemory:
-    """Peak resident memory of this process and all its descendants (sampled every 50 ms)."""
+    """Peak resident memory of this process and all its descendants (sampled every 50 ms by
+    a separate process, which leaves itself out)."""
 
     def __init__(self) -> None:
         self.peak = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    @staticmethod
-    def _tree_rss() -> int:
-        children: dict[int, list[int]] = {}
-        rss: dict[int, int] = {}
-        for pid in filter(str.isdigit, os.listdir("/proc")):
-            try:
-                with open(f"/proc/{pid}/stat") as fh:
-                    ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
-                with open(f"/proc/{pid}/statm") as fh:
-                    rss[int(pid)] = int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-            except (OSError, ValueError, IndexError):
-                continue
-            children.setdefault(ppid, []).append(int(pid))
-        total, todo = 0, [os.getpid()]
-        while todo:
-            p = todo.pop()
-            total += rss.get(p, 0)
-            todo += children.get(p, [])
-        return total
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            self.peak = max(self.peak, self._tree_rss())
-            time.sleep(0.05)
 
     def __enter__(self) -> TreeMemory:
-        self._thread.start()
+        import subprocess
+        import sys
+
+        self._proc = subprocess.Popen(
+            [sys.executable, "-c", _SAMPLER, str(os.getpid())],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join()
+        out, _ = self._proc.communicate()  # closes its stdin: it prints the peak and exits
+        self.peak = int(out.strip() or 0)
 
 
 def study(runs: int) -> tuple[float, dict]:

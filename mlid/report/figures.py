@@ -305,14 +305,24 @@ PRELOAD_THREAD = "mlid-preload-matplotlib"
 
 
 def preload_matplotlib() -> None:
-    """Import what drawing needs (matplotlib's ``Figure`` and Agg backend, about 0.5 s).
+    """Import and set up what drawing needs (matplotlib's ``Figure``, the Agg backend, fonts).
 
     For a caller with idle time before the report, e.g. a thread started while the study's
     chunks run (``mlid reproduce`` does so when the first chunk is stored), named
     :data:`PRELOAD_THREAD` so that :func:`draw_figures` waits for it before it forks.
     """
-    import matplotlib.figure  # noqa: F401
-    from matplotlib.backends import backend_agg  # noqa: F401
+    import io
+
+    from matplotlib.figure import Figure
+
+    # One small figure drawn to memory: fonts, text layout and the PNG writer are set up
+    # here once, and forked workers inherit them instead of each setting them up again.
+    fig = Figure(figsize=(2, 2))
+    ax = fig.subplots()
+    ax.semilogx([0.1, 10.0], [0.0, 1.0], "o-", label="x")
+    ax.set_title("t")
+    ax.legend()
+    fig.savefig(io.BytesIO(), format="png", dpi=20, bbox_inches="tight")
 
 
 def _forkable() -> bool:
