@@ -229,3 +229,23 @@ def test_a_given_period_longer_than_the_record_is_refused_by_name() -> None:
     ep = lab_trials(1, plant="integrator", seed=1, trial_s=15.0).episode
     with pytest.raises(WindowError, match=r"shorter than one forcing period \(20 s\)"):
         identify(ep, period=20.0)
+
+
+def test_arx_estimate_without_the_vaf_gives_the_same_estimate() -> None:
+    """``vaf=False`` (the study's) skips only the models' simulation: the estimate, its std
+    and the stability flags are the same arrays; the VAF is NaN and said to be skipped."""
+    from identification.pipeline import arx_estimate
+    from identification.recipe import IdentificationSettings
+    from identification.window import select_window
+    from tests.lab_trials import lab_trials
+
+    ep = select_window(lab_trials(3, plant="integrator", seed=2).episode, period=20.0)[0]
+    recipe = IdentificationSettings.paper().replace(arx_rate=20.0)
+    w = identify(ep, recipe.replace(methods=("fc",))).omega
+    on = arx_estimate(ep, w, recipe, band=float(w.max()), orders=(4, 6, 8, 4, 6))
+    off = arx_estimate(ep, w, recipe, band=float(w.max()), orders=(4, 6, 8, 4, 6), vaf=False)
+    for name in ("Hpe", "Hpx", "std_mag_Hpe", "std_mag_Hpx"):
+        np.testing.assert_array_equal(getattr(on.estimate, name), getattr(off.estimate, name))
+    np.testing.assert_array_equal(on.stable, off.stable)
+    assert np.all(np.isfinite(on.vaf_percent)) and np.all(np.isnan(off.vaf_percent))
+    assert "not computed" in off.estimate.settings["vaf_of"]
