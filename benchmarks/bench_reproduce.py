@@ -201,7 +201,7 @@ def main() -> None:
     args = parser.parse_args()
     with TreeMemory() as mem:
         wall, summary = study(args.runs)
-    print(f"study of {args.runs} runs: {wall:.1f} s wall (issue 13's target <= 12 s)")
+    print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 12 s)")
     for k, v in summary["stage_seconds"].items():
         print(f"  {k:45s} {v:8.2f} s")
     print(f"  {'report (wall)':45s} {summary['wall_seconds']['report']:8.2f} s (target <= 1.5 s)")

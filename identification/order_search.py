@@ -175,7 +175,7 @@ class ArxGrid:
         # ceil, not floor: no delay shorter than delay_min. In closed loop a delay under the
         # pilot's lets the model explain u by the plant's response to it (x follows u through
         # Hc within a sample or two); with floor, 0.10 s became 1 sample = 0.067 s at 15 Hz
-        # and the lab-style trials of issue 9 gave unstable, plant-inverse models there.
+        # and lab-style trials (60 Hz, 20 s period) gave unstable, plant-inverse models there.
         lo = max(0, math.ceil(delay_min / dt - 1e-9))
         hi = max(lo, math.ceil(delay_max / dt - 1e-9))
         delays = tuple(range(lo, hi + 1, step))

@@ -212,7 +212,7 @@ def anti_alias_filter(up: int, down: int, cutoff: float) -> NDArray[np.float64] 
     ``1`` and ``cutoff`` times Nyquist into its top ``2 - cutoff .. 1``.
 
     Why it matters (measured on lab-style trials, 60 Hz, integrator and double-integrator
-    plants, issue 9): with ``cutoff = 1`` the filter's transition band empties the top of the
+    plants): with ``cutoff = 1`` the filter's transition band empties the top of the
     new band; ARX's noise model ``1/A`` must then whiten a residual with a spectral hole, the
     least squares puts roots of ``A`` outside the unit circle, and every model of 8 trials
     was unstable at 10 and 20 Hz; with ``cutoff = 1.5``: 8 of 8 stable at 20 Hz, 7-8 of 8

@@ -2,7 +2,7 @@
 
 Test support (not a test module): ``from tests.lab_trials import lab_trials``.
 
-What another lab records, as issue 9 describes it: two forcing functions (target ``ft`` and a
+What another lab records: two forcing functions (target ``ft`` and a
 disturbance ``fd`` at the plant input) that are sums of sines on interleaved harmonics of a
 20 s base period, sampled at 60 Hz; 45 s trials of which the last 40 s (two periods) are the
 measurement window; an integrator or a double-integrator plant; a pilot who responds to the

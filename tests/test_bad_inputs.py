@@ -1,4 +1,4 @@
-"""Every T, S and U row of the bad-input inventory (issue 10), one test each.
+"""Every T, S and U row of the bad-input inventory, one test each.
 
 The inventory tried 258 bad inputs; 16 gave a traceback (T), 20 were accepted silently (S) and
 28 gave an unclear one-line error (U). Each of those 64 rows has one test here, whose id names

@@ -184,7 +184,7 @@ def test_averaging_and_frequency_grid(paper_10hz, noise_free_episode, input_omeg
         arx_identify(paper_10hz.run(0), orders=RECOMMENDED_ORDERS, omega=w).omega, np.sort(w)
     )
     # Without forcing-function definitions the default is the input frequencies detected in
-    # ft and fd (Table 2's 24, as FC finds them), not a grid (issue 9: the same frequencies
+    # ft and fd (Table 2's 24, as FC finds them), not a grid (the same frequencies
     # for every file format).
     ep = noise_free_episode
     bare = Episode(t=ep.t, dt=ep.dt, **{k: getattr(ep, k) for k in ("ft", "fd", "e", "u", "x")})

@@ -7,7 +7,7 @@ The designs are written here (random phases, amplitudes falling 20-30 dB over th
 labs design them); the known answer is the set of bins each design puts its lines on:
 ``2 h`` for harmonic ``h`` of the base period in a two-period window.
 
-Reproduced before the fix (issue 9): a median floor taken over all bins sits between the
+Reproduced before the fix: a median floor taken over all bins sits between the
 rounding noise on the even bins (the rounding error of a signal that repeats in the window
 repeats too) and the exact zeros on the odd bins, so every even bin passed the 30 dB contrast:
 dozens of "lines", spurious overlaps of ft and fd, and "power at the Nyquist bin".

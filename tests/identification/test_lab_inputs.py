@@ -1,4 +1,4 @@
-"""Inputs as labs have them (issue 9): each case of a lab's files, good and bad.
+"""Inputs as labs have them: each case of a lab's files, good and bad.
 
 The files are written here the way a lab's tools write them (numpy with 1-D forcing
 functions shared by every run, MATLAB with runs as columns, CSV exports with their own
@@ -332,7 +332,7 @@ def test_parse_columns_refuses_bad_syntax(text: str, match: str) -> None:
 
 # ---------------------------------------------------------------- a lab's trial end to end
 def test_lab_trial_file_to_window(tmp_path: Path) -> None:
-    # identify row 22 and issue 9's lab: a 45 s trial at 60 Hz (5 s run-in, two 20 s
+    # identify row 22 and the lab-style trial: a 45 s trial at 60 Hz (5 s run-in, two 20 s
     # periods), written by MATLAB as columns under the lab's names, without e, forcing
     # functions once; read, then the last two periods cut (the period detected).
     fs, n = 60.0, 2700

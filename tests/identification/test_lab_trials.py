@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 from tests.lab_trials import LabPilot, design, lab_trials, write_csv
 
 PLANTS = ("integrator", "double-integrator")
-FS, PERIOD, WINDOW = 60.0, 20.0, 40.0  # [Hz], [s], [s]: the trials of issue 9
+FS, PERIOD, WINDOW = 60.0, 20.0, 40.0  # [Hz], [s], [s]: the lab-style trials
 
 
 def _window(sig: np.ndarray) -> np.ndarray:

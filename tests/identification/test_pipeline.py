@@ -253,7 +253,7 @@ def test_arx_estimate_without_the_vaf_gives_the_same_estimate() -> None:
 
 @pytest.mark.parametrize("plant", ["integrator", "double-integrator"])
 def test_models_predict_trials_of_another_forcing_design(plant) -> None:
-    """Issue 9's cross-validation across designs: models of one pilot identified on trials
+    """Cross-validation across forcing designs: models of one pilot identified on trials
     of one forcing design (4 + 3 lines) predict trials of another (6 + 5 lines, other phases)
     with VAF > 0 for at least 95 % of the pairs (measured: 100 %, VAF 64-82 %)."""
     from identification import Episode, cross_validation_vaf

@@ -1,4 +1,4 @@
-"""Validation of the default recipe on data the project's simulator did not make (issue 9).
+"""Validation of the default recipe on data the project's simulator did not make.
 
 * The seed paper's loop solved in the frequency domain (tests/paper_loop.py): 400 runs at
   r = 0.1 (Nieuwenhuizen et al. (2008), Sec. V.A) -- ARX closer to the true FRFs than FC on
@@ -70,7 +70,7 @@ def test_paper_loop_default_recipe_runs_at_10_hz_with_stable_models(paper_400) -
 
 @pytest.mark.parametrize("name", ["Hpe", "Hpx"])
 def test_arx_median_error_below_fc(paper_400, name: str) -> None:
-    # Measured (seed 0): ARX 0.12 / 0.21, FC 0.28 / 0.47 (Hpe / Hpx); issue 9 asks ARX < FC.
+    # Measured (seed 0): ARX 0.12 / 0.21, FC 0.28 / 0.47 (Hpe / Hpx); asserted: ARX < FC.
     arx, fc = _rel_error(paper_400, "arx", name), _rel_error(paper_400, "fc", name)
     assert arx < fc
     # and by a clear margin: at most 60 % of FC's (measured 43-44 %)
@@ -114,7 +114,7 @@ def noise_free() -> Episode:
 
 def test_noise_free_default_search_within_1_percent(noise_free) -> None:
     # The default recipe (10 Hz, pooled FPE, stable only). Measured: 0.05 % (Hpe), 0.15 %
-    # (Hpx). 1 %: issue 9's bound (the hold-free continuous loop leaves the ARX model only
+    # (Hpx). 1 %: the required bound (the hold-free continuous loop leaves the ARX model only
     # its finite orders to misfit).
     res = identify(noise_free)
     assert res.arx.stable.all()

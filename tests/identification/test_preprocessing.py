@@ -73,7 +73,7 @@ def test_an_episode_without_forcing_functions_reads_its_band_from_the_recording(
     with pytest.raises(InputError, match=r"no forcing-function definitions.*give max_input_omega"):
         resample_episode(noisy, 10.0)
     # arx_identify first needs the frequencies of its estimate: the same missing lines, named
-    # as such (the default frequencies are the detected input frequencies, issue 9).
+    # as such (the default frequencies are the detected input frequencies).
     with pytest.raises(InputError, match=r"give no input frequencies.*give omega="):
         arx_identify(noisy, orders=RECOMMENDED_ORDERS, resample_to=10.0)
     # Given, it is checked like the definitions' band, and the signals are those resampled

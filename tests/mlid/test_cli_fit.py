@@ -57,7 +57,7 @@ def test_fit_inside_the_bounds_says_nothing_of_bounds(tmp_path: Path, capsys) ->
 
 
 def test_fit_on_a_bound_is_not_usable(tmp_path: Path, capsys) -> None:
-    """``converged`` means a usable fit (issue 10): on a bound it is false, the solver's own
+    """``converged`` means a usable fit: on a bound it is false, the solver's own
     flag is kept as ``solver_converged``."""
     fit, _ = _fit(tmp_path, capsys, LEAD_BEYOND)
     assert fit["solver_converged"] is True

@@ -267,7 +267,7 @@ def test_dense_grid_is_the_same_model(pilot_runs: Episode) -> None:
 @pytest.mark.filterwarnings("ignore")  # the lab trials' fits may warn about their bounds
 def test_unstable_arx_shows_as_unstable_not_as_numbers(tmp_path: Path) -> None:
     """The paper's recipe (10 Hz, scipy's filter, any stability) on 60 Hz lab trials gives
-    unstable ARX models (issue 9); the default recipe gives stable ones at 20 Hz."""
+    unstable ARX models; the default recipe gives stable ones at 20 Hz."""
     trials = lab_trials(4, plant="integrator", seed=0).episode
     paper = IdentificationSettings.paper().replace(window="last-periods", average=True)
     result = compare_pilots([trials, trials], ["paper", "default"], recipe=paper)

@@ -1,4 +1,4 @@
-"""The shipped protocol protocols/sec6.toml with known truth: the Must-show of issue 11 (slow).
+"""The shipped protocol protocols/sec6.toml with known truth: what the experiment must show (slow).
 
 One run of the whole protocol (160 trials) serves every test. The subjects are pilot models
 whose truth is known (the ARX column of Table 4, Nieuwenhuizen et al. (2008)), so the fits

@@ -435,7 +435,7 @@ def test_review_and_compare_read_the_session_unchanged(protocol, display, tmp_pa
 def test_a_session_is_analysed_by_mlid_experiment_as_a_recorded_subject(
     protocol, display, tmp_path
 ):
-    """Straight to analysis (issue 12): the session's files, named in the protocol by the
+    """Straight to analysis: the session's files, named in the protocol by the
     subject.toml snippet the session writes, are a recorded subject of ``mlid experiment``:
     every condition's trials are loaded (the files' own signals, by construction) and
     identified by the protocol's recipe."""

@@ -230,7 +230,7 @@ def test_study_reproduces_the_papers_findings(tmp_path: Path) -> None:
 
 
 def test_study_identifies_with_the_same_numbers_as_identify() -> None:
-    """One recipe, literally (issue 9): a chunk's FC and ARX estimates are those of
+    """One recipe, literally: a chunk's FC and ARX estimates are those of
     ``identification.pipeline.identify`` on the chunk's runs with the study's recipe and its
     held orders, to the last bit (the same functions on the same arrays)."""
     from identification.pipeline import identify

@@ -128,7 +128,7 @@ def test_killed_study_leaves_no_worker_and_resumes_to_the_same_table(
 
 
 def test_chunks_of_another_seed_are_refused_by_the_cli(tmp_path: Path, uninterrupted) -> None:
-    # The case: study.json gone, --seed 1 into a seed-0 study's directory.
+    # The tester's case: study.json gone, --seed 1 into a seed-0 study's directory.
     out = tmp_path / "rep"
     shutil.copytree(uninterrupted, out)
     (out / "study.json").unlink()

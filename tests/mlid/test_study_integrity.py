@@ -70,7 +70,7 @@ def _at(path: Path) -> str:
     ],
 )
 def test_chunks_of_another_study_are_refused_without_study_json(study, change, differs) -> None:
-    # The issue's case: study.json deleted, another seed given. The chunks' own key refuses.
+    # The tester's case: study.json deleted, another seed given. The chunks' own key refuses.
     (study / "study.json").unlink()
     chunk = _chunk(study, 0)
     with pytest.raises(StudyError, match=_at(chunk) + f"it belongs to another study.*{differs}"):
@@ -96,7 +96,7 @@ def test_changed_array_is_refused(study) -> None:
 
 def test_row_count_mismatch_is_refused(study) -> None:
     # A per-run array with other rows than the chunk's runs, checksum made to match: the
-    # issue's hand-edited chunk (fc_Hpe of 10 rows, the others 1000), here 2 rows against 1.
+    # tester's hand-edited chunk (fc_Hpe of 10 rows, the others 1000), here 2 rows against 1.
     chunk = _chunk(study, 1)
     arrays = _arrays(chunk)
     arrays["fc/estimate/Hpe"] = np.concatenate([arrays["fc/estimate/Hpe"]] * 2)

@@ -9,7 +9,7 @@ clean checkout of that commit, and reproduced bit for bit by the packages:
   arx_orders=(4, 4, 4, 5, 4)), out, executor=ThreadPoolExecutor(1))``, then Table 3
   (``parameter_table``) and the mean coherence over the forcing functions' frequencies.
   Table 3's MAE over *every* fit is pinned: since Table 3's ``<method>_mae`` leaves out the
-  fits with a parameter on a bound (issue 9), that statistic is its ``<method>_mae_all_fits``
+  fits with a parameter on a bound, that statistic is its ``<method>_mae_all_fits``
   column, the same numbers as before;
 * the ARX orders: ``choose_arx_orders(StudySettings(runs=2000, seed=0))``, the orders of
   ``mlid reproduce --runs 2000 --seed 0``.
@@ -50,7 +50,7 @@ def small(tmp_path_factory):
 
 def test_small_study_table3_unchanged(small) -> None:
     # The pinned MAE counts every fit: Table 3 now calls it <method>_mae_all_fits, its
-    # <method>_mae leaving out the fits on a bound (issue 9); the fits themselves are unchanged.
+    # <method>_mae leaving out the fits on a bound; the fits themselves are unchanged.
     rows = {
         r["parameter"]: (r["fc_mae_all_fits"], r["arx_mae_all_fits"])
         for r in parameter_table(small)
