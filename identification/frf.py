@@ -9,6 +9,7 @@ reads it back.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -225,6 +226,29 @@ class FrequencyResponseEstimate:
     def n_runs(self) -> int | None:
         """Number of runs on the leading axis, or ``None`` for a single estimate."""
         return None if self.Hpe.ndim == 1 else int(self.Hpe.shape[0])
+
+    def mark_runs(self, flag: str, runs: ArrayLike) -> FrequencyResponseEstimate:
+        """A copy with the runs ``runs`` not returned as estimates: NaN in every array of
+        :data:`ESTIMATE_ARRAYS` at every frequency of those runs, and the flag ``flag`` set
+        there (e.g. ``"unstable"``: a model whose simulation diverges).
+
+        Parameters
+        ----------
+        flag : str
+            Name of the flag (added to :attr:`flags`).
+        runs : array_like of bool, shape (runs,)
+            True for the runs to mark (one entry for an estimate without a runs axis).
+        """
+        bad = np.asarray(runs, dtype=bool).reshape(-1)
+        per_run = bool(bad[0]) if self.Hpe.ndim == 1 else bad[:, None]
+        bad_f = np.broadcast_to(per_run, self.Hpe.shape)
+        changes = {
+            name: np.where(bad_f, np.nan, v)
+            for name in ESTIMATE_ARRAYS
+            if (v := getattr(self, name)) is not None
+        }
+        flags = {**self.flags, flag: np.array(bad_f)}
+        return dataclasses.replace(self, flags=flags, **changes)
 
     def run(self, i: int) -> FrequencyResponseEstimate:
         """The estimate of run ``i`` (for estimates with a runs axis).

@@ -521,16 +521,6 @@ def pem_identify(
     unstable = ~np.array([f["stable"] for f in fits])
     at_limit = np.array([f["at_evaluation_limit"] for f in fits])
     bad = unstable | at_limit
-    Hpe, Hpx = stack("Hpe"), stack("Hpx")
-    shape = np.shape(Hpe)
-
-    def per_freq(v: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        return np.broadcast_to((v[0] if one else v[:, None]), shape).copy()
-
-    bad_f = per_freq(bad)
-    Hpe, Hpx = np.where(bad_f, np.nan, Hpe), np.where(bad_f, np.nan, Hpx)
-    std_arr = {k: np.where(bad_f, np.nan, v) for k, v in std_arr.items()}
-    flags = {"unstable": per_freq(unstable), "at_evaluation_limit": per_freq(at_limit)}
     settings.update(
         to_jsonable(
             {
@@ -547,9 +537,10 @@ def pem_identify(
             }
         )
     )
-    return FrequencyResponseEstimate(
-        omega=w, Hpe=Hpe, Hpx=Hpx, method=s, settings=settings, flags=flags, **std_arr
+    est = FrequencyResponseEstimate(
+        omega=w, Hpe=stack("Hpe"), Hpx=stack("Hpx"), method=s, settings=settings, **std_arr
     )
+    return est.mark_runs("unstable", unstable).mark_runs("at_evaluation_limit", at_limit)
 
 
 def _fit_run(

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.episode import Episode
 from identification.errors import InputError
-from identification.frf import ESTIMATE_ARRAYS, FrequencyResponseEstimate
+from identification.frf import FrequencyResponseEstimate
 from identification.jsonio import to_jsonable
 from identification.orders import ArxOrders
 from identification.recipe import IdentificationSettings, load_recipe
@@ -152,21 +152,9 @@ class Identification:
 
 
 def working_rate(episode: Episode, band: float, recipe: IdentificationSettings) -> float:
-    """The ARX working rate [Hz] for ``episode`` under ``recipe`` (see :func:`auto_rate`)."""
-    from identification.preprocessing import auto_rate
-
-    fs = 1.0 / episode.dt
-    if recipe.arx_rate == "recorded":
-        return fs
-    if recipe.arx_rate == "auto":
-        return auto_rate(
-            fs,
-            band,
-            episode.n_samples,
-            nyquist_ratio=recipe.rate_nyquist_ratio,
-            min_samples=recipe.rate_min_samples,
-        )
-    return float(recipe.arx_rate)
+    """The ARX working rate [Hz] for ``episode`` under ``recipe``
+    (:meth:`IdentificationSettings.rate_for` at the episode's rate and length)."""
+    return recipe.rate_for(1.0 / episode.dt, episode.n_samples, band)
 
 
 def _frequencies(episode: Episode, recipe: IdentificationSettings) -> tuple[NDArray, str, Any]:
@@ -175,23 +163,6 @@ def _frequencies(episode: Episode, recipe: IdentificationSettings) -> tuple[NDAr
 
     freqs = input_frequencies(episode.ft, episode.fd, episode.dt)
     return freqs.omega, "detected in ft and fd (Sec. III.A)", freqs
-
-
-def _mark(
-    est: FrequencyResponseEstimate, bad: NDArray[np.bool_], flag: str
-) -> FrequencyResponseEstimate:
-    """NaN in every array of ``est`` for the runs ``bad`` (runs,), and the flag."""
-    if est.Hpe.ndim == 1:
-        bad_f = np.broadcast_to(bool(bad[0]), est.Hpe.shape)
-    else:
-        bad_f = np.broadcast_to(bad[:, None], est.Hpe.shape)
-    changes: dict[str, Any] = {}
-    for name in ESTIMATE_ARRAYS:
-        v = getattr(est, name)
-        if v is not None:
-            changes[name] = np.where(bad_f, np.nan, v)
-    flags = {**est.flags, flag: np.array(bad_f)}
-    return dataclasses.replace(est, flags=flags, **changes)
 
 
 def arx_estimate(
@@ -273,7 +244,7 @@ def arx_estimate(
         settings=settings,
         **{k: squeeze(fits[k]) for k in fits if k.startswith("std_")},
     )
-    est = _mark(est, ~stable, "unstable")
+    est = est.mark_runs("unstable", ~stable)
     dense = None
     if recipe.frequencies == "dense":
         hi = 0.95 * np.pi / dt
@@ -414,7 +385,7 @@ def _dense(
         settings={**est.settings, "grid_of_frequencies": "dense (on request)"},
         **{k: squeeze(v) for k, v in stds.items()},
     )
-    return _mark(dense, ~stable, "unstable")
+    return dense.mark_runs("unstable", ~stable)
 
 
 def identify(
@@ -546,13 +517,8 @@ def cross_validation_vaf(
     out = np.full((n, len(shifts)), np.nan)
     for c, s in enumerate(shifts):
         j = (np.arange(n) + s) % m
-        if models is None:
-            sim = (
-                arx.model.simulate(st.e[j], st.x[j], st.u[j])
-                if n > 1 or arx.model.A.ndim > 1
-                else arx.model.simulate(st.e[j[0]], st.x[j[0]], st.u[j[0]])
-            )
-            sim = np.atleast_2d(sim)
+        if models is None:  # one batch model (fitted to (runs, samples) signals)
+            sim = arx.model.simulate(st.e[j], st.x[j], st.u[j])
         else:
             sim = np.array(
                 [models[i].simulate(st.e[j[i]], st.x[j[i]], st.u[j[i]]) for i in range(n)]

@@ -258,6 +258,24 @@ class IdentificationSettings:
             delay_step=self.delay_step,
         )
 
+    def rate_for(self, fs: float, n_samples: int, band: float) -> float:
+        """The ARX working rate [Hz] for a record of ``n_samples`` at ``fs`` [Hz] whose
+        highest input frequency is ``band`` [rad/s]: ``arx_rate``, the recorded rate, or the
+        rate rule (:func:`identification.preprocessing.auto_rate`)."""
+        from identification.preprocessing import auto_rate
+
+        if self.arx_rate == "recorded":
+            return float(fs)
+        if self.arx_rate == "auto":
+            return auto_rate(
+                fs,
+                band,
+                n_samples,
+                nyquist_ratio=self.rate_nyquist_ratio,
+                min_samples=self.rate_min_samples,
+            )
+        return float(self.arx_rate)
+
     def hc(self, omega: Any) -> Any:
         """The controlled element's FRF at ``omega`` [rad/s] (:func:`plant_frf`)."""
         return plant_frf(omega, self.plant, self.Kc, self.plant_pole)
