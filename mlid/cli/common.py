@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from identification.errors import MlidError
 
@@ -26,8 +27,10 @@ __all__ = [
     "out_path",
     "parse_arx_orders",
     "parse_columns",
+    "parse_plant",
     "positive_float",
     "positive_int",
+    "recipe_arg",
 ]
 
 
@@ -193,40 +196,6 @@ def parse_columns(text: str, flag: str = "--columns") -> dict[str, str]:
     return out
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1 (an ``argparse`` type).
-
-    Parameters
-    ----------
-    text : str
-        The argument as given.
-    """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
-    return value
-
-
-def nonneg_int(text: str) -> int:
-    """An integer >= 0, e.g. a seed (an ``argparse`` type: argparse names the option).
-
-    Parameters
-    ----------
-    text : str
-        The argument as given.
-    """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer; got {value}")
-    return value
-
-
 def _float_type(expected: str, ok: Callable[[float], bool], name: str) -> Callable[[str], float]:
     """An ``argparse`` type: a finite number for which ``ok`` holds, else a message."""
 
@@ -250,9 +219,72 @@ def _float_type(expected: str, ok: Callable[[float], bool], name: str) -> Callab
     return parse
 
 
+def _int_type(expected: str, ok: Callable[[int], bool], name: str) -> Callable[[str], int]:
+    """An ``argparse`` type: an integer for which ``ok`` holds, else a message."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}; got {text!r}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}; got {value}")
+        return value
+
+    parse.__name__ = parse.__qualname__ = name
+    parse.__doc__ = f"""``text`` as {expected} (an ``argparse`` type).
+
+    Parameters
+    ----------
+    text : str
+        The argument as given.
+    """
+    return parse
+
+
+#: An integer >= 1.
+positive_int = _int_type("a positive integer", lambda v: v >= 1, "positive_int")
+#: An integer >= 0, e.g. a seed (argparse names the option).
+nonneg_int = _int_type("a non-negative integer", lambda v: v >= 0, "nonneg_int")
 #: A finite number.
 finite_float = _float_type("a finite number", lambda v: True, "finite_float")
 #: A finite number >= 0.
 nonneg_float = _float_type("a finite number >= 0", lambda v: v >= 0, "nonneg_float")
 #: A finite number > 0.
 positive_float = _float_type("a finite number > 0", lambda v: v > 0, "positive_float")
+
+
+def parse_plant(text: str) -> dict[str, Any]:
+    """``--plant NAME[,KC[,A]]``: the controlled element for FC's uncertainty (Eqs. 6, 7, 10)."""
+    from identification.pilot_model import PLANTS
+
+    parts = [p.strip() for p in text.split(",")]
+    if parts[0] not in PLANTS or len(parts) > 3:
+        raise CliError(
+            f"--plant expects NAME[,KC[,A]] with NAME one of {list(PLANTS)}; got {text!r}"
+        )
+    out: dict[str, Any] = {"plant": parts[0]}
+    try:
+        if len(parts) > 1:
+            out["Kc"] = float(parts[1])
+        if len(parts) > 2:
+            out["plant_pole"] = float(parts[2])
+    except ValueError:
+        raise CliError(f"--plant: KC and A must be numbers; got {text!r}") from None
+    return out
+
+
+def recipe_arg(spec: str | None, default: str = "default") -> Any:
+    """``--recipe NAME|FILE.json`` as an :class:`~identification.recipe.IdentificationSettings`.
+
+    Raises
+    ------
+    CliError
+        For an unknown name or an unreadable or malformed recipe file.
+    """
+    from identification.recipe import RecipeError, load_recipe
+
+    try:
+        return load_recipe(spec or default)
+    except RecipeError as exc:
+        raise CliError(f"--recipe: {exc}") from None

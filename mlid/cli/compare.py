@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from mlid.cli.common import CliError, in_path, out_dir, parse_columns
+from mlid.cli.common import CliError, in_path, out_dir, parse_columns, parse_plant, recipe_arg
 
 __all__ = ["add_compare_arguments", "run_compare"]
 
@@ -58,18 +58,13 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _recipe(args: argparse.Namespace) -> Any:
     """The recipe of ``--recipe``; the removed ``--arx-orders``/``--arx-rate`` refused."""
-    from identification.recipe import RecipeError, load_recipe
-
     for attr, (flag, field) in _REMOVED.items():
         if getattr(args, attr, None) is not None:
             raise CliError(
                 f'{flag} was removed: the recipe decides it; put "{field}" in a recipe .json '
                 "and pass --recipe FILE.json"
             )
-    try:
-        return load_recipe(getattr(args, "recipe", None) or "default")
-    except RecipeError as exc:
-        raise CliError(f"--recipe: {exc}") from None
+    return recipe_arg(getattr(args, "recipe", None))
 
 
 def _parse_labels(text: str | None, n_files: int) -> list[str] | None:
@@ -123,8 +118,6 @@ def run_compare(args: argparse.Namespace) -> int:
     recipe = _recipe(args)
     out = out_dir(args.out)
     if args.plant:
-        from mlid.cli.identify import parse_plant
-
         recipe = recipe.replace(**parse_plant(args.plant))
     columns = parse_columns(args.columns) if args.columns else None
     result = compare_pilots(files, labels, recipe=recipe, columns=columns)

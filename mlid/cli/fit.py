@@ -82,6 +82,7 @@ def _fit_inputs(est: Any, name: str) -> tuple[Any, Any, Any]:
     settings and the recipe's plant ``hc(omega)`` (the recipe recorded in the result, else the
     defaults: the seed paper's ``4/s^2``)."""
     from identification.fit import FitSettings
+    from identification.frf import ESTIMATE_ARRAYS
     from identification.recipe import IdentificationSettings, RecipeError
 
     keep = np.isfinite(est.Hpe) & np.isfinite(est.Hpx)
@@ -91,23 +92,11 @@ def _fit_inputs(est: Any, name: str) -> tuple[Any, Any, Any]:
     if not keep.any():
         raise CliError(f"{name}: no frequency with a finite estimate (flags: {sorted(est.flags)})")
     if not keep.all():
-
-        def cut(v: Any) -> Any:
-            return None if v is None else np.asarray(v)[keep]
-
-        est = dataclasses.replace(
-            est,
-            omega=est.omega[keep],
-            Hpe=est.Hpe[keep],
-            Hpx=est.Hpx[keep],
-            std_mag_Hpe=cut(est.std_mag_Hpe),
-            std_mag_Hpx=cut(est.std_mag_Hpx),
-            std_phase_Hpe=cut(est.std_phase_Hpe),
-            std_phase_Hpx=cut(est.std_phase_Hpx),
-            bias_Hpe=cut(est.bias_Hpe),
-            bias_Hpx=cut(est.bias_Hpx),
-            flags={k: np.asarray(v)[keep] for k, v in est.flags.items()},
-        )
+        cut = {
+            n: np.asarray(v)[keep] for n in ESTIMATE_ARRAYS if (v := getattr(est, n)) is not None
+        }
+        flags = {k: np.asarray(v)[keep] for k, v in est.flags.items()}
+        est = dataclasses.replace(est, omega=est.omega[keep], flags=flags, **cut)
     recipe = IdentificationSettings.default()
     record = est.settings.get("recipe")
     if isinstance(record, dict):

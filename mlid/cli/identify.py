@@ -16,14 +16,15 @@ from mlid.cli.common import (
     out_path,
     parse_arx_orders,
     parse_columns,
+    parse_plant,
     positive_float,
+    recipe_arg,
 )
 
 __all__ = [
     "add_identify_arguments",
     "effective_recipe",
     "parse_omega",
-    "parse_plant",
     "run_identify",
 ]
 
@@ -86,12 +87,9 @@ def effective_recipe(args: argparse.Namespace) -> Any:
     CliError
         For an unknown recipe or a bad recipe file.
     """
-    from identification.recipe import RecipeError, load_recipe
+    from identification.recipe import RecipeError
 
-    try:
-        recipe = load_recipe(args.recipe)
-    except RecipeError as exc:
-        raise CliError(f"--recipe: {exc}") from None
+    recipe = recipe_arg(args.recipe)
     changes: dict[str, Any] = {}
     if args.method not in recipe.methods:
         changes["methods"] = (*recipe.methods, args.method)
@@ -110,26 +108,6 @@ def effective_recipe(args: argparse.Namespace) -> Any:
         return recipe.replace(**changes)
     except RecipeError as exc:
         raise CliError(f"--plant: {exc}") from None
-
-
-def parse_plant(text: str) -> dict[str, Any]:
-    """``--plant NAME[,KC[,A]]``: the controlled element for FC's uncertainty (Eqs. 6, 7, 10)."""
-    from identification.pilot_model import PLANTS
-
-    parts = [p.strip() for p in text.split(",")]
-    if parts[0] not in PLANTS or len(parts) > 3:
-        raise CliError(
-            f"--plant expects NAME[,KC[,A]] with NAME one of {list(PLANTS)}; got {text!r}"
-        )
-    out: dict[str, Any] = {"plant": parts[0]}
-    try:
-        if len(parts) > 1:
-            out["Kc"] = float(parts[1])
-        if len(parts) > 2:
-            out["plant_pole"] = float(parts[2])
-    except ValueError:
-        raise CliError(f"--plant: KC and A must be numbers; got {text!r}") from None
-    return out
 
 
 def parse_omega(text: str) -> NDArray[np.float64]:

@@ -14,7 +14,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from mlid.cli.common import CliError
+from mlid.cli.common import CliError, recipe_arg
 
 __all__ = ["run_reproduce"]
 
@@ -27,27 +27,12 @@ def _recipe(spec: str) -> tuple[Any, float]:
     :data:`identification.paper.PAPER_MAX_INPUT_OMEGA`: 10 Hz).
     """
     from identification.paper import PAPER_MAX_INPUT_OMEGA
-    from identification.preprocessing import auto_rate
-    from identification.recipe import RECIPES, RecipeError, load_recipe
+    from identification.recipe import RECIPES
     from mlid.study.settings import STUDY_TASK
 
-    try:
-        recipe = load_recipe(spec)
-    except RecipeError as exc:
-        raise CliError(f"--recipe: {exc}") from None
-    rate = recipe.arx_rate
-    if rate == "auto":
-        n = round(STUDY_TASK.target.period / STUDY_TASK.dt)
-        fs = 1.0 / STUDY_TASK.dt
-        rate = auto_rate(
-            fs,
-            PAPER_MAX_INPUT_OMEGA,
-            n,
-            nyquist_ratio=recipe.rate_nyquist_ratio,
-            min_samples=recipe.rate_min_samples,
-        )
-    elif rate == "recorded":
-        rate = 1.0 / STUDY_TASK.dt
+    recipe = recipe_arg(spec)
+    n = round(STUDY_TASK.target.period / STUDY_TASK.dt)
+    rate = recipe.rate_for(1.0 / STUDY_TASK.dt, n, PAPER_MAX_INPUT_OMEGA)
     record: Any = spec if spec in RECIPES else recipe.to_dict()
     return record, float(rate)
 

@@ -19,6 +19,7 @@ aborted and keeps its file.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -92,7 +93,7 @@ class AxisMapping:
         return {"centre": self.centre, "gain": self.gain, "invert": self.invert}
 
 
-class InputDevice:
+class InputDevice(ABC):
     """Base of the devices: :meth:`raw` once per step, :meth:`command` the mapped control."""
 
     kind = "device"
@@ -104,15 +105,15 @@ class InputDevice:
     def __init__(self, mapping: AxisMapping | None = None) -> None:
         self.mapping = mapping or AxisMapping()
 
+    @abstractmethod
     def raw(self) -> float:
-        """The raw value [-] in [-1, 1] now."""
-        raise NotImplementedError
+        """The raw value [-] in [-1, 1] now (each device reads its own)."""
 
     def command(self) -> float:
         """The normalised control ``a`` [-] now (one sample of the device)."""
         return self.mapping.apply(self.raw())
 
-    def observe(self, e: float) -> None:
+    def observe(self, e: float) -> None:  # noqa: B027 - a hook: only scripted pilots need it
         """The error ``e`` [rad] the display shows now (used by scripted pilots only)."""
 
     def describe(self) -> dict[str, Any]:
