@@ -25,6 +25,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import SignalError
+from identification.decimation import decimate_fir, resample_poly_taps
 from identification.episode import Episode
 from identification.errors import InputError
 from identification.fourier_errors import FourierIdentificationError
@@ -206,7 +207,7 @@ def anti_alias_filter(up: int, down: int, cutoff: float) -> NDArray[np.float64] 
 
     ``cutoff = 1`` is scipy's default design (Kaiser window, beta 5, ``20 max(up, down) + 1``
     taps, its -6 dB point at the new Nyquist frequency); ``None`` is returned so the result is
-    scipy's to the bit. For ``cutoff > 1`` the same design with the -6 dB point at ``cutoff``
+    scipy's own taps. For ``cutoff > 1`` the same design with the -6 dB point at ``cutoff``
     times the new Nyquist frequency (capped at the old one): the resampled band keeps its full
     power up to its Nyquist frequency, at the price of aliasing the band between
     ``1`` and ``cutoff`` times Nyquist into its top ``2 - cutoff .. 1``.
@@ -349,13 +350,13 @@ def resample_signals(
     dt_new = dt * down / up
     taps = anti_alias_filter(up, down, check_cutoff(cutoff))
     window: Any = ("kaiser", 5.0) if taps is None else taps
-    sig = {}
-    for k, v in signals.items():
-        if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
-            # Time-major memory (as simulations record it): filter along the contiguous axis.
-            sig[k] = scipy.signal.resample_poly(v.T, up, down, axis=0, window=window).T
-        else:
-            sig[k] = scipy.signal.resample_poly(v, up, down, axis=-1, window=window)
+    if up == 1:
+        # Integer decimation (every rate rule's choice): the same filter as one BLAS
+        # product, equal to resample_poly's to rounding, 2-4x faster over many runs.
+        h = resample_poly_taps(up, down, window)
+        sig = {k: decimate_fir(v, h, down) for k, v in signals.items()}
+    else:
+        sig = {k: _resample_poly(v, up, down, window) for k, v in signals.items()}
     n_new = next(iter(sig.values())).shape[-1]
     cut = math.ceil(10 * max(up, down) / down) if trim else 0
     if n_new - 2 * cut < 2:
@@ -364,6 +365,14 @@ def resample_signals(
         )
     sl = slice(cut, n_new - cut)
     return {k: v[..., sl] for k, v in sig.items()}, dt_new, cut
+
+
+def _resample_poly(v: NDArray[np.float64], up: int, down: int, window: Any) -> NDArray[np.float64]:
+    """``scipy.signal.resample_poly`` along the last axis, in ``v``'s memory order."""
+    if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
+        # Time-major memory (as simulations record it): filter along the contiguous axis.
+        return scipy.signal.resample_poly(v.T, up, down, axis=0, window=window).T
+    return scipy.signal.resample_poly(v, up, down, axis=-1, window=window)
 
 
 class PreparedEpisode(NamedTuple):
