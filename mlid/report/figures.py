@@ -40,7 +40,7 @@ from mlid.study import (
     RESPONSES,
     STATISTICS,
     TRUE_THETA,
-    StudyRuns,
+    StudySummary,
 )
 
 __all__ = [
@@ -83,13 +83,13 @@ def _mean_and_interval(ax: Any, x: float, values: NDArray, color: str) -> None:
     ax.plot(x, mean, "o", color=color)
 
 
-def _fig8_bode_one_run(runs: StudyRuns, path: Path) -> None:
+def _fig8_bode_one_run(runs: StudySummary, path: Path) -> None:
     """Fig. 8: the first run identified by FC (bars) and ARX (continuous, band)."""
     from identification.plotting import bode_plot
 
     assert runs.first_run_arx is not None, "chunk 0 keeps the first run's ARX estimate"
     fig = bode_plot(
-        [runs.methods["fc"].estimate.run(0), runs.first_run_arx],
+        [runs.methods["fc"].first_run, runs.first_run_arx],
         labels=[METHOD_LABELS["fc"], METHOD_LABELS["arx"]],
         model=PilotModelParameters(),
         confidence=ONE_SIGMA,
@@ -99,7 +99,7 @@ def _fig8_bode_one_run(runs: StudyRuns, path: Path) -> None:
     _save(fig, path)
 
 
-def _fig9_std(runs: StudyRuns, path: Path) -> None:
+def _fig9_std(runs: StudySummary, path: Path) -> None:
     """Fig. 9: mean analytic standard deviation of ``|H|`` against the sample one."""
     fig = _figure((10, 4))
     ax = fig.subplots(1, 2, sharey=True)
@@ -117,7 +117,7 @@ def _fig9_std(runs: StudyRuns, path: Path) -> None:
     _save(fig, path)
 
 
-def _fig10_bias(runs: StudyRuns, path: Path) -> None:
+def _fig10_bias(runs: StudySummary, path: Path) -> None:
     """Fig. 10: mean bias of ``|H|`` against the 99 % interval of the estimates."""
     fig = _figure((10, 6.5))
     ax = fig.subplots(len(METHOD_LABELS), 2, sharex=True, squeeze=False)
@@ -134,7 +134,7 @@ def _fig10_bias(runs: StudyRuns, path: Path) -> None:
     _save(fig, path)
 
 
-def _fig11_fit_bode(runs: StudyRuns, path: Path) -> None:
+def _fig11_fit_bode(runs: StudySummary, path: Path) -> None:
     """Fig. 11: the pilot model with each method's median fitted parameters, and the truth."""
     fig = _figure((10, 6.5))
     ax = fig.subplots(2, 2, sharex=True)
@@ -158,7 +158,7 @@ def _fig11_fit_bode(runs: StudyRuns, path: Path) -> None:
     _save(fig, path)
 
 
-def _fig12_parameters(runs: StudyRuns, path: Path) -> None:
+def _fig12_parameters(runs: StudySummary, path: Path) -> None:
     """Fig. 12: means and 95 % intervals of the fitted parameters (dashed: true)."""
     fig = _figure((14, 3.5))
     axs = fig.subplots(1, len(FIT_PARAMETER_NAMES))
@@ -174,7 +174,7 @@ def _fig12_parameters(runs: StudyRuns, path: Path) -> None:
     _save(fig, path)
 
 
-def _fig13_statistics(runs: StudyRuns, path: Path) -> None:
+def _fig13_statistics(runs: StudySummary, path: Path) -> None:
     """Fig. 13: the statistics of identifications and fits, means and 95 % intervals."""
     panels = [(stat, resp) for stat in STATISTICS for resp in RESPONSES]
     fig = _figure((15, 6))
@@ -196,7 +196,7 @@ def _fig13_statistics(runs: StudyRuns, path: Path) -> None:
 
 
 #: The figures of one study: key -> (file name, drawing function).
-STUDY_FIGURES: dict[str, tuple[str, Callable[[StudyRuns, Path], None]]] = {
+STUDY_FIGURES: dict[str, tuple[str, Callable[[StudySummary, Path], None]]] = {
     "fig8": ("fig08_bode_one_run.png", _fig8_bode_one_run),
     "fig9": ("fig09_std.png", _fig9_std),
     "fig10": ("fig10_bias.png", _fig10_bias),
@@ -206,12 +206,12 @@ STUDY_FIGURES: dict[str, tuple[str, Callable[[StudyRuns, Path], None]]] = {
 }
 
 
-def study_figures(runs: StudyRuns, out: Path) -> dict[str, str]:
+def study_figures(runs: StudySummary, out: Path) -> dict[str, str]:
     """Draw Figs. 8-13 into ``out``.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     out : Path
         Report directory.
@@ -353,7 +353,7 @@ def draw_figures(
     figures : mapping
         Figure key -> (file name, drawing function of ``(data, path)``), e.g.
         :data:`STUDY_FIGURES`.
-    data : StudyRuns or Sweep
+    data : StudySummary or Sweep
         What the drawing functions draw.
     out : Path
         Report directory.

@@ -1,4 +1,9 @@
-"""The numbers the report's figures draw, computed once for the figures and their readings."""
+"""The numbers the report's figures draw, computed once for the figures and their readings.
+
+They read a :class:`~mlid.study.StudySummary`: the statistics over runs of the FRFs (Figs.
+9-10) from the moments accumulated chunk by chunk, the others (medians, percentiles, shares)
+from the per-run scalars it keeps.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from identification.pilot_model import PilotModelParameters
-from mlid.study import RESPONSES, STATISTICS, StudyResult, StudyRuns
+from mlid.study import RESPONSES, STATISTICS, StudyResult, StudySummary
 
 __all__ = [
     "STD_AGREEMENT",
@@ -54,14 +59,15 @@ def true_frf(omega: NDArray[np.float64]) -> dict[str, NDArray[np.complex128]]:
 
 
 def std_over_runs(
-    runs: StudyRuns, method: str, resp: str
+    runs: StudySummary, method: str, resp: str
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Fig. 9: mean analytic std of ``|H|`` and the sample std of ``|H|`` over runs.
 
     Parameters
     ----------
-    runs : StudyRuns
-        The study's runs, each with its analytic std (Eqs. 5, 7, 16).
+    runs : StudySummary
+        The study's runs, with the moments of ``|H|`` and of its analytic std (Eqs. 5, 7, 16)
+        accumulated over them (:class:`~mlid.study.MagnitudeMoments`).
     method, resp : str
         A key of ``runs.methods``; ``"Hpe"`` or ``"Hpx"``.
 
@@ -70,19 +76,16 @@ def std_over_runs(
     analytic, sample : ndarray, shape (m,)
         Per input frequency [control unit / rad].
     """
-    m = runs.methods[method]
-    ok = ~runs.failed  # a failed run is a NaN row
-    sample = np.std(np.abs(m.frf(resp)[ok]), axis=0, ddof=1)
-    analytic = np.mean(m.std_mag(resp)[ok], axis=0)
-    return analytic, sample
+    moments = runs.methods[method].moments[resp]  # over the runs that went through
+    return moments.mean_std, moments.sample_std
 
 
-def std_agreement(runs: StudyRuns) -> dict[str, dict[str, Any]]:
+def std_agreement(runs: StudySummary) -> dict[str, dict[str, Any]]:
     """Fig. 9 in numbers: analytic over sample std per method and response (``"fc_Hpe"``, ...).
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         At least two runs that did not fail (for a sample std).
     """
     out = {}
@@ -100,13 +103,13 @@ def std_agreement(runs: StudyRuns) -> dict[str, dict[str, Any]]:
 
 
 def bias_and_interval(
-    runs: StudyRuns, method: str, resp: str
+    runs: StudySummary, method: str, resp: str
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Fig. 10: mean bias of ``|H|`` and the half-width of the 99 % interval of ``|H|``.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs (the bias is against the simulated pilot, Table 1; failed runs
         left out).
     method, resp : str
@@ -117,19 +120,19 @@ def bias_and_interval(
     bias, half_width : ndarray, shape (m,)
         ``mean |H| - |H_true|`` and ``Z99`` sample standard deviations [control unit / rad].
     """
-    mag = np.abs(runs.methods[method].frf(resp)[~runs.failed])
-    bias = np.mean(mag, axis=0) - np.abs(true_frf(runs.omega)[resp])
-    return bias, Z99 * np.std(mag, axis=0, ddof=1)
+    moments = runs.methods[method].moments[resp]
+    bias = moments.mean_mag - np.abs(true_frf(runs.omega)[resp])
+    return bias, Z99 * moments.sample_std
 
 
 def median_fit_frf(
-    runs: StudyRuns, method: str, omega: NDArray[np.float64]
+    runs: StudySummary, method: str, omega: NDArray[np.float64]
 ) -> dict[str, NDArray[np.complex128]]:
     """Fig. 11: ``Hpe``, ``Hpx`` of the pilot model with the median fitted parameters.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their fitted parameters.
     method : str
         Whose fits (a key of ``runs.methods``).
@@ -159,12 +162,12 @@ def interval_95(values: NDArray[np.float64]) -> tuple[float, float, float]:
     return float(np.mean(v)), float(lo), float(hi)
 
 
-def on_upper_bound(runs: StudyRuns, method: str, name: str) -> NDArray[np.bool_]:
+def on_upper_bound(runs: StudySummary, method: str, name: str) -> NDArray[np.bool_]:
     """Which runs' fitted ``name`` ends on its upper fit bound, shape (runs,).
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their fitted parameters.
     method, name : str
         Whose fits; a parameter of ``FIT_PARAMETER_NAMES``, whose bound is
@@ -178,14 +181,14 @@ def on_upper_bound(runs: StudyRuns, method: str, name: str) -> NDArray[np.bool_]
     return sides[:, FIT_PARAMETER_NAMES.index(name)] == 1
 
 
-def at_bound_fraction(runs: StudyRuns, method: str, name: str) -> float:
+def at_bound_fraction(runs: StudySummary, method: str, name: str) -> float:
     """Share of the fits (failed runs left out) whose ``name`` ends on a bound of the fit.
 
     Either bound, as ``MethodRuns.on_bound`` flags it (``FitSettings.bound_tolerance``).
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their fitted parameters.
     method, name : str
         Whose fits; a parameter of ``FIT_PARAMETER_NAMES``.
@@ -199,14 +202,14 @@ def at_bound_fraction(runs: StudyRuns, method: str, name: str) -> float:
     return float(np.mean(flags))
 
 
-def failed_runs(runs: StudyRuns) -> dict[str, Any]:
+def failed_runs(runs: StudySummary) -> dict[str, Any]:
     """Runs that failed (NaN rows): ``{"total": n, "by_reason": {reason: n}, "runs": [...]}``.
 
     ``runs`` lists the first 20 failed runs' indices in the study with reason and message.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their status (:data:`mlid.study.results.RUN_STATUS`).
     """
     from mlid.study.results import RUN_STATUS
@@ -219,19 +222,19 @@ def failed_runs(runs: StudyRuns) -> dict[str, Any]:
             {
                 "run": int(i),
                 "reason": RUN_STATUS[int(runs.status[i])],
-                "message": str(runs.failure[i]),
+                "message": runs.failures[int(i)],
             }
             for i in rows[:20]
         ],
     }
 
 
-def no_crossover_runs(runs: StudyRuns) -> list[tuple[str, str, str, int]]:
+def no_crossover_runs(runs: StudySummary) -> list[tuple[str, str, str, int]]:
     """Runs without a crossover in the band (Fig. 13), per method, stage and response.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs (a run without a crossover has ``omega_c`` NaN).
 
     Returns

@@ -38,9 +38,9 @@ from mlid.study.results import (
     RUN_STATUS,
     STATISTICS,
     StudyResult,
-    StudyRuns,
 )
 from mlid.study.settings import DENSE_OMEGA, TRUE_THETA
+from mlid.study.summary import StudySummary
 
 __all__ = [
     "PAPER_READINGS",
@@ -95,17 +95,17 @@ def _of(count: int | np.integer, total: int) -> str:
     return f"{int(count)} of {total}"
 
 
-def _band(runs: StudyRuns) -> NDArray[np.bool_]:
+def _band(runs: StudySummary) -> NDArray[np.bool_]:
     """The dense grid's frequencies inside the input band (lowest to highest input)."""
     return (DENSE_OMEGA >= runs.omega.min()) & (DENSE_OMEGA <= runs.omega.max())
 
 
-def _band_text(runs: StudyRuns) -> str:
+def _band_text(runs: StudySummary) -> str:
     return f"{runs.omega.min():.2g}-{runs.omega.max():.3g} rad/s"
 
 
 # ---------------------------------------------------------------------------- Table 3
-def table3_reading(rows: Sequence[dict[str, Any]], runs: StudyRuns | None = None) -> str:
+def table3_reading(rows: Sequence[dict[str, Any]], runs: StudySummary | None = None) -> str:
     """Table 3 read: where the second method of :data:`COMPARED` has the lower MAE, which
     fits end on bounds, and (given the runs) how many fits the MAE counts.
 
@@ -113,7 +113,7 @@ def table3_reading(rows: Sequence[dict[str, Any]], runs: StudyRuns | None = None
     ----------
     rows : sequence of dict
         :func:`mlid.report.tables.parameter_table`.
-    runs : StudyRuns, optional
+    runs : StudySummary, optional
         The study's runs: adds the number of fits off bounds and of failed runs.
     """
     a, b = COMPARED
@@ -141,7 +141,7 @@ def table3_reading(rows: Sequence[dict[str, Any]], runs: StudyRuns | None = None
     return text
 
 
-def _counted_text(runs: StudyRuns) -> str:
+def _counted_text(runs: StudySummary) -> str:
     """How many fits the MAE counts per method, and the failed runs by reason."""
     counted = ", ".join(
         f"{_label(m)} {_of(fits_off_bounds(runs, m), runs.n_runs)}" for m in COMPARED
@@ -202,7 +202,7 @@ def paper_differences(result: StudyResult, rows: Sequence[dict[str, Any]]) -> li
     return out
 
 
-def _bound_sentences(runs: StudyRuns, rows: Sequence[dict[str, Any]]) -> list[str]:
+def _bound_sentences(runs: StudySummary, rows: Sequence[dict[str, Any]]) -> list[str]:
     """The share of fits with a parameter on a bound, and the MAE with them counted."""
     ok = ~runs.failed
     share = {m: float(np.mean(runs.methods[m].any_on_bound[ok])) for m in COMPARED}
@@ -223,13 +223,13 @@ def _bound_sentences(runs: StudyRuns, rows: Sequence[dict[str, Any]]) -> list[st
     ]
 
 
-def _low_snr_sentences(runs: StudyRuns) -> list[str]:
+def _low_snr_sentences(runs: StudySummary) -> list[str]:
     """Input frequencies where a method's mean ``|H|`` is below its mean analytic std."""
     out = []
     for m in COMPARED:
         for resp in RESPONSES:
             analytic, _ = std_over_runs(runs, m, resp)
-            mag = np.mean(np.abs(runs.methods[m].frf(resp)[~runs.failed]), axis=0)
+            mag = runs.methods[m].moments[resp].mean_mag
             low = runs.omega[mag < analytic]
             if low.size:
                 out.append(
@@ -241,21 +241,21 @@ def _low_snr_sentences(runs: StudyRuns) -> list[str]:
 
 
 # ---------------------------------------------------------------------------- figures
-def fig8_reading(runs: StudyRuns) -> str:
+def fig8_reading(runs: StudySummary) -> str:
     """Fig. 8: which method is closer to the model in the first run, and where bars peak.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs (``first_run_arx`` set).
     """
     if runs.failed[0]:
         return (
-            f"The first run failed ({RUN_STATUS[int(runs.status[0])]}: {runs.failure[0]}): "
+            f"The first run failed ({RUN_STATUS[int(runs.status[0])]}: {runs.failures[0]}): "
             "Fig. 8 has no estimate of it to show."
         )
     a, b = COMPARED
-    first = {m: runs.methods[m].estimate.run(0) for m in COMPARED}
+    first = {m: runs.methods[m].first_run for m in COMPARED}
     true = true_frf(runs.omega)
     n = runs.omega.size
     closer, peak = [], []
@@ -287,12 +287,12 @@ def fig8_reading(runs: StudyRuns) -> str:
     return text
 
 
-def fig9_reading(runs: StudyRuns, agreement: dict[str, dict[str, Any]]) -> str:
+def fig9_reading(runs: StudySummary, agreement: dict[str, dict[str, Any]]) -> str:
     """Fig. 9: analytic over sample std per method, and which method's std is lower where.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     agreement : dict
         :func:`mlid.report.measures.std_agreement`.
@@ -319,12 +319,12 @@ def fig9_reading(runs: StudyRuns, agreement: dict[str, dict[str, Any]]) -> str:
     )
 
 
-def fig10_reading(runs: StudyRuns) -> str:
+def fig10_reading(runs: StudySummary) -> str:
     """Fig. 10: how often the mean bias lies inside the 99 % interval, and the worst point.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         At least two runs (the interval is the sample std's).
     """
     parts = []
@@ -346,12 +346,12 @@ def fig10_reading(runs: StudyRuns) -> str:
     )
 
 
-def fig11_reading(runs: StudyRuns) -> str:
+def fig11_reading(runs: StudySummary) -> str:
     """Fig. 11: largest magnitude and phase errors of the median-parameter fits in band.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their fitted parameters.
     """
     band = _band(runs)
@@ -376,12 +376,12 @@ def fig11_reading(runs: StudyRuns) -> str:
     )
 
 
-def fig12_reading(runs: StudyRuns) -> str:
+def fig12_reading(runs: StudySummary) -> str:
     """Fig. 12: for how many parameters one method's interval is narrower, mean closer.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         Runs with fitted parameters (NaN-free runs count; intervals are 2.5-97.5 %).
     """
     b = COMPARED[1]
@@ -399,12 +399,12 @@ def fig12_reading(runs: StudyRuns) -> str:
     )
 
 
-def fig13_reading(runs: StudyRuns, statistic_tests: Sequence[dict[str, Any]]) -> str:
+def fig13_reading(runs: StudySummary, statistic_tests: Sequence[dict[str, Any]]) -> str:
     """Fig. 13: how many statistics are lower for ARX, and the open-loop errors.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs (crossovers and phase margins per run).
     statistic_tests : sequence of dict
         :func:`mlid.report.tables.statistic_tests`.

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from identification.paper import PAPER_TABLE3
 from identification.pilot_model import FIT_PARAMETER_NAMES
-from mlid.study import DENSE_OMEGA, METHOD_LABELS, RESPONSES, STATISTICS, TRUE_THETA, StudyRuns
+from mlid.study import DENSE_OMEGA, METHOD_LABELS, RESPONSES, STATISTICS, TRUE_THETA, StudySummary
 
 __all__ = [
     "COMPARED",
@@ -55,13 +55,13 @@ PAPER_FACTOR = 2.0
 
 
 def parameter_errors(
-    runs: StudyRuns, method: str, *, off_bounds: bool = False
+    runs: StudySummary, method: str, *, off_bounds: bool = False
 ) -> NDArray[np.float64]:
     """Absolute error of every run's fitted parameters, shape (runs, 7); NaN for failed runs.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs with their fitted parameters.
     method : str
         Whose fits: a key of ``runs.methods``.
@@ -81,12 +81,12 @@ def _nanmean(values: NDArray[np.float64]) -> float:
     return float(np.mean(finite)) if finite.size else float("nan")
 
 
-def fits_off_bounds(runs: StudyRuns, method: str) -> int:
+def fits_off_bounds(runs: StudySummary, method: str) -> int:
     """Number of ``method``'s fits with no parameter on a bound (failed runs not counted).
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     method : str
         A key of ``runs.methods``.
@@ -94,12 +94,12 @@ def fits_off_bounds(runs: StudyRuns, method: str) -> int:
     return int(np.sum(~runs.failed & ~runs.methods[method].any_on_bound))
 
 
-def parameter_table(runs: StudyRuns) -> list[dict[str, Any]]:
+def parameter_table(runs: StudySummary) -> list[dict[str, Any]]:
     """Table 3: per parameter the true value, each method's MAE and share on bounds.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
 
     Returns
@@ -214,14 +214,14 @@ def _anova(label: str, a: NDArray, b: NDArray) -> dict[str, Any]:
     }
 
 
-def parameter_tests(runs: StudyRuns) -> list[dict[str, Any]]:
+def parameter_tests(runs: StudySummary) -> list[dict[str, Any]]:
     """ANOVA of the absolute error of each run's fitted parameters, FC vs ARX (Sec. V.B.5).
 
     Over the fits of Table 3: those with no parameter on a bound (module notes).
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     """
     a, b = (parameter_errors(runs, m, off_bounds=True) for m in COMPARED)
@@ -247,7 +247,7 @@ def true_loop_properties() -> dict[str, dict[str, float]]:
     return out
 
 
-def statistic_tests(runs: StudyRuns) -> list[dict[str, Any]]:
+def statistic_tests(runs: StudySummary) -> list[dict[str, Any]]:
     """ANOVA of each statistic of Fig. 13, FC vs ARX, for the identifications and fits.
 
     Statistics of Eq. (A1) as each run's value; crossover frequencies and phase margins as
@@ -255,7 +255,7 @@ def statistic_tests(runs: StudyRuns) -> list[dict[str, Any]]:
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     """
     truth = true_loop_properties()
@@ -275,12 +275,12 @@ def statistic_tests(runs: StudyRuns) -> list[dict[str, Any]]:
     return tests
 
 
-def significance_tests(runs: StudyRuns) -> list[dict[str, Any]]:
+def significance_tests(runs: StudySummary) -> list[dict[str, Any]]:
     """All ANOVA rows: :func:`parameter_tests`, then :func:`statistic_tests`.
 
     Parameters
     ----------
-    runs : StudyRuns
+    runs : StudySummary
         The study's runs.
     """
     return parameter_tests(runs) + statistic_tests(runs)

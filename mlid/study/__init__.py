@@ -6,11 +6,13 @@ the same forcing functions and parameters), identifies every run with the Fourie
 keeps per run only what the report needs (:class:`StudyRuns`: FRFs at the 24 input
 frequencies with their analytic standard deviations, fitted parameters with CRLB,
 RMSE/WMSE/SMV, crossover frequencies and phase margins, spectra for the coherence). The time
-histories are discarded chunk by chunk, so memory stays at a few chunks whatever ``runs`` is.
+histories are discarded chunk by chunk, and the chunks' runs are accumulated one chunk at a
+time (:class:`StudySummary`), so memory stays at a few chunks whatever ``runs`` is.
 
 Modules: :mod:`~mlid.study.settings` (what defines a study), :mod:`~mlid.study.orders` (the
 ARX structure held for it), :mod:`~mlid.study.chunk` (one chunk's computation),
 :mod:`~mlid.study.results` (the typed per-run results and their flat array layout),
+:mod:`~mlid.study.summary` (what the report reads, accumulated chunk by chunk),
 :mod:`~mlid.study.chunk_file` (a chunk's file: settings key, row count, sha256, checks),
 :mod:`~mlid.study.workers` (the process pool whose workers die with their parent),
 :mod:`~mlid.study.leftovers` (temporary files of killed writers),
@@ -34,7 +36,7 @@ from mlid.study.results import (
     StudyResult,
     StudyRuns,
 )
-from mlid.study.runner import run_study
+from mlid.study.runner import run_studies, run_study
 from mlid.study.settings import (
     DENSE_OMEGA,
     STUDY_TASK,
@@ -43,6 +45,7 @@ from mlid.study.settings import (
     StudySettings,
     StudyWarning,
 )
+from mlid.study.summary import MagnitudeMoments, MethodSummary, StudyAccumulator, StudySummary
 from mlid.study.workers import process_pool
 
 __all__ = [
@@ -56,18 +59,23 @@ __all__ = [
     "ChunkResult",
     "DaskChunkExecutor",
     "ForcingSpectra",
+    "MagnitudeMoments",
     "MethodRuns",
+    "MethodSummary",
     "RunStatistics",
     "Statistic",
+    "StudyAccumulator",
     "StudyError",
     "StudyResult",
     "StudyRuns",
     "StudySettings",
+    "StudySummary",
     "StudyWarning",
     "UnreadableChunkError",
     "choose_arx_orders",
     "dask_executor",
     "process_chunk",
     "process_pool",
+    "run_studies",
     "run_study",
 ]

@@ -1,7 +1,10 @@
 """Per-run results of the Monte Carlo study: one typed structure from chunk to report.
 
 A chunk (:func:`mlid.study.chunk.process_chunk`) returns a :class:`StudyRuns` for its runs;
-the runner concatenates the chunks' into the study's, and the report reads nothing else.
+the runner takes the chunks one at a time into the study's
+:class:`~mlid.study.summary.StudySummary` (per-run scalars kept, per-run FRFs accumulated),
+which the report reads. :meth:`StudyRuns.concatenate` joins chunks whole (tests compare
+the two).
 What a run keeps is defined here, once:
 
 * :class:`RunStatistics` -- for one response function (``Hpe`` or ``Hpx``) the statistics
@@ -18,7 +21,9 @@ What a run keeps is defined here, once:
   every run's status (:data:`RUN_STATUS`): a run whose identification or fit the toolkit
   refused (a singular FC run, a zero standard deviation, a diverged estimate) is a NaN row in
   every per-run figure of every method, with its reason code and the error's message;
-* :class:`StudyResult` -- a study's runs with its settings, ARX orders and times.
+* :class:`StudyResult` -- what the report reads of a study's runs
+  (:class:`~mlid.study.summary.StudySummary`, accumulated chunk by chunk) with its settings,
+  ARX orders and times.
 
 :meth:`StudyRuns.to_arrays` and :meth:`StudyRuns.from_arrays` give the flat name -> array
 mapping a chunk file (``.npz``) stores, tagged with :data:`CHUNK_FORMAT`.
@@ -31,13 +36,16 @@ import functools
 import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from identification.frf import FrequencyResponseEstimate
 from mlid.study.settings import StudySettings
+
+if TYPE_CHECKING:
+    from mlid.study.summary import StudySummary
 
 __all__ = [
     "CHUNK_FORMAT",
@@ -515,8 +523,10 @@ class StudyResult:
         The study's settings.
     arx_orders : tuple of int
         ``(na, nb_e, nb_x, nk_e, nk_x)`` held for every run.
-    runs : StudyRuns
-        Every run's summaries, in run order.
+    runs : StudySummary
+        What the report reads of every run (:mod:`mlid.study.summary`: per-run scalars in run
+        order, the FRFs' moments accumulated over the chunks). A :class:`StudyRuns` given is
+        summarised as one part.
     stage_seconds : dict of str to float
         Seconds per stage (ARX order selection wall time; chunk stages as CPU time summed
         over workers).
@@ -528,7 +538,12 @@ class StudyResult:
 
     settings: StudySettings
     arx_orders: tuple[int, ...]
-    runs: StudyRuns
+    runs: StudySummary
     stage_seconds: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0
     resumed_chunks: int = 0
+
+    def __post_init__(self) -> None:
+        from mlid.study.summary import StudySummary
+
+        object.__setattr__(self, "runs", StudySummary.of(self.runs))

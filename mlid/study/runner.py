@@ -9,6 +9,14 @@ as it arrives, with the study's settings key, its index and row count and a sha2
 arrays (:mod:`mlid.study.chunk_file`). ``DIR/study.json`` holds the settings, the ARX orders
 and the chunk format.
 
+The chunks' runs are taken into the study's :class:`~mlid.study.summary.StudySummary` one
+chunk at a time, in run order (:mod:`mlid.study.summary` says what is accumulated and what
+is kept per run): a chunk computed while it is the next in run order is taken as it
+arrives, one that arrives early is read back from its file when its turn comes, and no
+finished chunk is held until the last arrives, so memory holds a few chunks whatever the
+number of runs. :func:`run_studies` runs several studies (a remnant sweep's points) with
+every chunk of every study on one executor at once, each study in its own directory.
+
 A run that the toolkit refuses (a singular FC run, a zero standard deviation in a fit) is a
 NaN row of its chunk, which goes on (:mod:`mlid.study.chunk`); each chunk with such runs
 gives a :class:`StudyWarning` naming them as it arrives.
@@ -64,9 +72,10 @@ from mlid.study.leftovers import remove_leftovers
 from mlid.study.orders import choose_arx_orders
 from mlid.study.results import CHUNK_FORMAT, RUN_STATUS, StudyResult, StudyRuns
 from mlid.study.settings import StudyError, StudySettings, StudyWarning
+from mlid.study.summary import StudyAccumulator
 from mlid.study.workers import process_pool
 
-__all__ = ["run_study"]
+__all__ = ["run_studies", "run_study"]
 
 _CHUNK_NAME = re.compile(r"^chunk_(\d+)\.npz$")
 
@@ -79,7 +88,11 @@ def run_study(
     progress: bool = True,
     on_chunk: Callable[[int], None] | None = None,
 ) -> StudyResult:
-    """Run (or resume) the study's chunks and return the concatenated summaries.
+    """Run (or resume) the study's chunks and return what the report reads of its runs.
+
+    The chunks' runs are accumulated one chunk at a time, in run order
+    (:class:`~mlid.study.summary.StudyAccumulator`): memory holds a few chunks whatever the
+    number of runs.
 
     Parameters
     ----------
@@ -107,29 +120,49 @@ def run_study(
         For each unreadable chunk file, deleted and computed again, and for each chunk
         computed with failed runs (NaN rows; named with their reasons).
     """
-    out = Path(out)
+    return run_studies([(settings, out)], executor=executor, progress=progress, on_chunk=on_chunk)[
+        0
+    ]
+
+
+def run_studies(
+    studies: Sequence[tuple[StudySettings, str | Path]],
+    *,
+    executor: cf.Executor | None = None,
+    progress: bool = True,
+    on_chunk: Callable[[int], None] | None = None,
+) -> list[StudyResult]:
+    """Run (or resume) several studies at once: every study's chunks on one executor.
+
+    Each study keeps its own directory (``study.json``, ``chunks/``, resume) as with
+    :func:`run_study`; their chunks are all submitted before the first result is awaited, so
+    no study waits for another's last chunk (a remnant sweep's points run side by side).
+    Each chunk is a function of its study's settings and index alone, so every study's
+    results are those of the study run on its own, bit for bit.
+
+    Parameters
+    ----------
+    studies : sequence of (StudySettings, path)
+        The studies and their output directories (distinct).
+    executor, progress, on_chunk
+        As for :func:`run_study`; one progress bar over every study's chunks.
+
+    Returns
+    -------
+    list of StudyResult
+        In the order of ``studies``.
+
+    Raises
+    ------
+    StudyError
+        Two studies share a directory, or as :func:`run_study` for any of them.
+    """
     t_start = time.perf_counter()
-    stored = _prepare_dir(out, settings)
-    chunk_dir = out / "chunks"
-    remove_leftovers(out)
-    remove_leftovers(chunk_dir)
-    t0 = time.perf_counter()
-    if settings.arx_orders is not None:
-        arx_orders = settings.arx_orders
-    elif stored is not None and stored.get("arx_orders") is not None:
-        arx_orders = tuple(stored["arx_orders"])
-    else:
-        arx_orders = choose_arx_orders(settings)
-    stage: dict[str, float] = {"arx_order_selection": time.perf_counter() - t0}
-    done = _stored_chunks(chunk_dir, settings, arx_orders)
-    meta = {
-        "settings": settings.to_dict(),
-        "arx_orders": list(arx_orders),
-        "key": settings.key(arx_orders),
-        "chunk_format": CHUNK_FORMAT,
-    }
-    atomic_write_text(out / "study.json", dumps(meta, indent=1))
-    todo = [i for i in range(settings.n_chunks) if i not in done]
+    dirs = [Path(out).resolve() for _, out in studies]
+    if len(set(dirs)) != len(dirs):
+        raise StudyError(f"studies run together need distinct --out directories; got {dirs}")
+    plans = [_Plan(settings, Path(out)) for settings, out in studies]
+    todo = [(p, i) for p in plans for i in p.todo]
     own = executor is None
     if own and todo:
         # Forked after the order selection, the pool's workers inherit this process's imports
@@ -138,57 +171,132 @@ def run_study(
         executor = process_pool()
     try:
         if todo:
-            _run_chunks(settings, arx_orders, todo, chunk_dir, executor, progress, on_chunk)
+            assert executor is not None
+            _run_chunks(todo, executor, progress, on_chunk)
     finally:
         if own and executor is not None:
             executor.shutdown(wait=True, cancel_futures=True)
-    parts, seconds = zip(
-        *(
-            read_chunk(chunk_path(chunk_dir, i), settings, arx_orders, i)
-            for i in range(settings.n_chunks)
-        ),
-        strict=True,
-    )
-    for name in sorted({k for s in seconds for k in s}):
-        stage[f"{name} (cpu, summed over workers)"] = sum(s.get(name, 0.0) for s in seconds)
-    return StudyResult(
-        settings=settings,
-        arx_orders=tuple(arx_orders),
-        runs=StudyRuns.concatenate(parts),
-        stage_seconds=stage,
-        wall_seconds=time.perf_counter() - t_start,
-        resumed_chunks=len(done),
-    )
+    wall = time.perf_counter() - t_start
+    return [p.result(wall) for p in plans]
+
+
+class _Plan:
+    """One study being run: its directory, orders, chunks on disk, and its runs taken so far.
+
+    Chunks are taken into the accumulator in run order: one computed while it is the next is
+    taken as it arrives; one that arrives early (or was on disk) is read back from its file
+    when its turn comes, so memory holds no chunk waiting for another.
+    """
+
+    def __init__(self, settings: StudySettings, out: Path) -> None:
+        self.settings, self.out = settings, out
+        stored = _prepare_dir(out, settings)
+        self.chunk_dir = out / "chunks"
+        remove_leftovers(out)
+        remove_leftovers(self.chunk_dir)
+        t1 = time.perf_counter()
+        if settings.arx_orders is not None:
+            self.arx_orders = tuple(settings.arx_orders)
+        elif stored is not None and stored.get("arx_orders") is not None:
+            self.arx_orders = tuple(stored["arx_orders"])
+        else:
+            self.arx_orders = tuple(choose_arx_orders(settings))
+        self.stage: dict[str, float] = {"arx_order_selection": time.perf_counter() - t1}
+        done = _stored_chunks(self.chunk_dir, settings, self.arx_orders)
+        meta = {
+            "settings": settings.to_dict(),
+            "arx_orders": list(self.arx_orders),
+            "key": settings.key(self.arx_orders),
+            "chunk_format": CHUNK_FORMAT,
+        }
+        atomic_write_text(out / "study.json", dumps(meta, indent=1))
+        self.resumed = len(done)
+        self.todo = [i for i in range(settings.n_chunks) if i not in done]
+        self._on_disk = set(done)
+        self._next = 0
+        self._acc = StudyAccumulator()
+        self._seconds: list[dict[str, float]] = []
+        self._drain()
+
+    def stored(self, chunk: ChunkResult) -> None:
+        """``chunk`` was written to its file: take it now if it is the next, else later."""
+        self._on_disk.add(chunk.index)
+        if chunk.index == self._next:
+            self._take(chunk.runs, chunk.seconds)
+        self._drain()
+
+    def _take(self, runs: StudyRuns, seconds: dict[str, float]) -> None:
+        self._acc.add(runs)
+        self._seconds.append(seconds)
+        self._on_disk.discard(self._next)
+        self._next += 1
+
+    def _drain(self) -> None:
+        while self._next in self._on_disk:
+            i = self._next
+            self._take(
+                *read_chunk(chunk_path(self.chunk_dir, i), self.settings, self.arx_orders, i)
+            )
+
+    def result(self, wall: float) -> StudyResult:
+        """The study's result once every chunk is stored."""
+        self._drain()
+        if self._next != self.settings.n_chunks:  # pragma: no cover - every chunk is stored
+            raise StudyError(f"{self.out}: chunk {self._next} was not computed")
+        stage = dict(self.stage)
+        for name in sorted({k for s in self._seconds for k in s}):
+            stage[f"{name} (cpu, summed over workers)"] = sum(
+                s.get(name, 0.0) for s in self._seconds
+            )
+        return StudyResult(
+            settings=self.settings,
+            arx_orders=self.arx_orders,
+            runs=self._acc.summary(),
+            stage_seconds=stage,
+            wall_seconds=wall,
+            resumed_chunks=self.resumed,
+        )
 
 
 def _run_chunks(
-    settings: StudySettings,
-    arx_orders: Sequence[int],
-    todo: Sequence[int],
-    chunk_dir: Path,
+    todo: Sequence[tuple[_Plan, int]],
     executor: cf.Executor,
     progress: bool,
     on_chunk: Callable[[int], None] | None,
 ) -> None:
-    """Compute the chunks ``todo`` on ``executor`` and store each as it arrives."""
+    """Compute the chunks ``todo`` on ``executor``, store and take each as it arrives.
+
+    Every chunk is submitted at once; a finished future is dropped as soon as its chunk is
+    stored (``as_completed`` would hold every result until the last arrived).
+    """
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        n = settings.n_chunks
-        bar = tqdm(total=n, initial=n - len(todo), desc="study chunks", unit="chunk")
+        total = sum(p.settings.n_chunks for p in {id(p): p for p, _ in todo}.values())
+        bar = tqdm(total=total, initial=total - len(todo), desc="study chunks", unit="chunk")
     try:
-        futures = [
-            executor.submit(process_chunk, settings.to_dict(), i, tuple(arx_orders)) for i in todo
-        ]
-        for fut in cf.as_completed(futures):
-            chunk: ChunkResult = fut.result()
-            write_chunk(chunk_path(chunk_dir, chunk.index), chunk, settings, arx_orders)
-            _warn_failed_runs(chunk, settings)
-            if bar is not None:
-                bar.update(1)
-            if on_chunk is not None:
-                on_chunk(chunk.index)
+        pending = {
+            executor.submit(process_chunk, p.settings.to_dict(), i, p.arx_orders): p
+            for p, i in todo
+        }
+        while pending:
+            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                plan = pending.pop(fut)
+                chunk: ChunkResult = fut.result()
+                del fut
+                write_chunk(
+                    chunk_path(plan.chunk_dir, chunk.index), chunk, plan.settings, plan.arx_orders
+                )
+                _warn_failed_runs(chunk, plan.settings)
+                plan.stored(chunk)
+                index = chunk.index
+                del chunk  # taken or on disk: not held until the last chunk arrives
+                if bar is not None:
+                    bar.update(1)
+                if on_chunk is not None:
+                    on_chunk(index)
     finally:
         if bar is not None:
             bar.close()

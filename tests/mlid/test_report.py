@@ -30,6 +30,7 @@ from mlid.study import (
     StudyResult,
     StudyRuns,
     StudySettings,
+    StudySummary,
 )
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 
@@ -102,7 +103,12 @@ def _spectra(coherence: float) -> ForcingSpectra:
     )
 
 
-def synthetic_runs(fc_scale: float, arx_scale: float, coherence: float = 0.9) -> StudyRuns:
+def synthetic_runs(fc_scale: float, arx_scale: float, coherence: float = 0.9) -> StudySummary:
+    """:func:`synthetic_chunk` as the report reads it (summarised as one chunk)."""
+    return StudySummary.of(synthetic_chunk(fc_scale, arx_scale, coherence))
+
+
+def synthetic_chunk(fc_scale: float, arx_scale: float, coherence: float = 0.9) -> StudyRuns:
     rng = np.random.default_rng(0)
     p = PilotModelParameters()
     first = FrequencyResponseEstimate(
@@ -121,7 +127,7 @@ def synthetic_runs(fc_scale: float, arx_scale: float, coherence: float = 0.9) ->
     )
 
 
-def _result(runs: StudyRuns, remnant_ratio: float = 0.1) -> StudyResult:
+def _result(runs: StudyRuns | StudySummary, remnant_ratio: float = 0.1) -> StudyResult:
     settings = StudySettings(runs=RUNS, chunk_size=RUNS, remnant_ratio=remnant_ratio)
     return StudyResult(settings=settings, arx_orders=(5, 8, 8, 4, 3), runs=runs)
 
@@ -145,12 +151,12 @@ ON_BOUND = 10  # FC fits of runs 0..9 end with tau_vl on its 20 s bound
 FAILED = RUNS - 1  # the last run failed: a NaN row
 
 
-def bounded_and_failed_runs() -> StudyRuns:
+def bounded_and_failed_runs() -> StudySummary:
     """ARX_BETTER's runs with FC's tau_vl held at its 20 s bound in runs 0..9 and the last
     run failed in FC's identification (every per-run figure of both methods NaN, status 1)."""
     import dataclasses
 
-    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    runs = synthetic_chunk(fc_scale=4.0, arx_scale=1.0)
     methods = {}
     for m, mr in runs.methods.items():
         theta = mr.theta.copy()
@@ -177,7 +183,8 @@ def bounded_and_failed_runs() -> StudyRuns:
     status[FAILED] = 1
     failure = np.full(RUNS, "", dtype=object)
     failure[FAILED] = "SingularEquationsError: singular"
-    return dataclasses.replace(runs, methods=methods, status=status, failure=failure.astype(str))
+    runs = dataclasses.replace(runs, methods=methods, status=status, failure=failure.astype(str))
+    return StudySummary.of(runs)
 
 
 def test_table3_leaves_out_fits_on_bounds_and_failed_runs() -> None:
@@ -229,7 +236,7 @@ def test_fig9_reading_counts_lower_std(runs, count) -> None:
     assert f"below FC's at {count} of 24 input frequencies for Hpe" in text
 
 
-def _agreement(runs: StudyRuns) -> dict:
+def _agreement(runs: StudySummary) -> dict:
     from mlid.report.measures import std_agreement
 
     return std_agreement(runs)
@@ -237,10 +244,11 @@ def _agreement(runs: StudyRuns) -> dict:
 
 def test_fig8_reading_finds_where_fc_bars_peak() -> None:
     # FC's relative std is 0.05 x scale everywhere except one frequency made ten times wider.
-    runs = synthetic_runs(fc_scale=4.0, arx_scale=1.0)
+    runs = synthetic_chunk(fc_scale=4.0, arx_scale=1.0)
     std = runs.methods["fc"].estimate.std_mag_Hpe
     std[0, 5] *= 10
-    assert f"largest at {OMEGA[5]:.2g} rad/s for Hpe" in readings.fig8_reading(runs)
+    text = readings.fig8_reading(StudySummary.of(runs))
+    assert f"largest at {OMEGA[5]:.2g} rad/s for Hpe" in text
 
 
 @pytest.mark.parametrize(("runs", "count"), [(ARX_BETTER, 2), (FC_BETTER, 0)])
@@ -339,12 +347,12 @@ def test_write_report_on_constructed_runs(tmp_path: Path) -> None:
 # ---------------------------------------------------------------- the report folder
 # The figures are replaced by one small file (drawing them takes seconds and is tested
 # above): these tests are about which files the folder holds when.
-def _one_figure(runs: StudyRuns, out: Path) -> dict[str, str]:
+def _one_figure(runs: StudySummary, out: Path) -> dict[str, str]:
     (out / "fig08_bode_one_run.png").write_bytes(b"figure")
     return {"fig8": "fig08_bode_one_run.png"}
 
 
-def _disk_full(runs: StudyRuns, out: Path) -> dict[str, str]:
+def _disk_full(runs: StudySummary, out: Path) -> dict[str, str]:
     (out / "fig08_bode_one_run.png").write_bytes(b"")  # what a full disk leaves
     raise OSError(errno.ENOSPC, "No space left on device")
 

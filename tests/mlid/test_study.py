@@ -72,34 +72,47 @@ def test_report_files(small_study) -> None:
     assert "total" not in stored["wall_seconds"]  # only with started=
 
 
+def _chunks(out: Path) -> list[StudyRuns]:
+    """The study's chunks as stored in ``out/chunks`` (SMALL's)."""
+    from mlid.study.chunk_file import chunk_path, read_chunk
+
+    return [
+        read_chunk(chunk_path(out / "chunks", i), SMALL, ORDERS, i)[0]
+        for i in range(SMALL.n_chunks)
+    ]
+
+
 def test_runs_have_one_row_per_run(small_study) -> None:
-    _, result, _ = small_study
+    out, result, _ = small_study
     runs = result.runs
     assert runs.n_runs == 24 and runs.omega.shape == (24,)  # 24 runs, 24 input frequencies
     for m in runs.methods.values():
-        assert m.frf("Hpe").shape == (24, 24) and m.theta.shape == (24, 7)
+        assert m.theta.shape == (24, 7) and m.first_run.Hpe.shape == (24,)
+        assert all(mo.n == 24 and mo.sum_mag.shape == (24,) for mo in m.moments.values())
         for stage in (m.identified, m.fitted):
             assert set(stage) == set(RESPONSES)
             assert all(s.rmse.shape == (24,) for s in stage.values())
     assert runs.first_run_arx is not None and runs.first_run_arx.Hpe.ndim == 1
+    # The chunk files keep every run's FRFs at the input frequencies; the summary does not.
+    for chunk in _chunks(out):
+        assert all(m.frf("Hpe").shape == (12, 24) for m in chunk.methods.values())
 
 
 def test_chunk_arrays_round_trip(small_study) -> None:
     # to_arrays and from_arrays are inverses: every array comes back bit for bit.
-    _, result, _ = small_study
-    again = StudyRuns.from_arrays(result.runs.to_arrays())
-    a, b = result.runs.to_arrays(), again.to_arrays()
+    chunk = _chunks(small_study[0])[0]
+    again = StudyRuns.from_arrays(chunk.to_arrays())
+    a, b = chunk.to_arrays(), again.to_arrays()
     assert a.keys() == b.keys() and str(a["format"]) == CHUNK_FORMAT
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_concatenate_joins_runs_and_sums_spectra(small_study) -> None:
-    _, result, _ = small_study
-    runs = result.runs
+    runs = _chunks(small_study[0])[0]
     both = StudyRuns.concatenate([runs, runs])
-    assert both.n_runs == 48
-    np.testing.assert_array_equal(both.methods["arx"].theta[24:], runs.methods["arx"].theta)
+    assert both.n_runs == 24
+    np.testing.assert_array_equal(both.methods["arx"].theta[12:], runs.methods["arx"].theta)
     # Sums of identical addends: exactly twice (a doubling is exact in floating point).
     np.testing.assert_array_equal(both.spectra.S_uu, 2 * runs.spectra.S_uu)
     # The coherence of Eq. (A2) is a ratio of means: unchanged by repeating the runs
