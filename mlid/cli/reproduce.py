@@ -81,6 +81,8 @@ def _reproduce(args: argparse.Namespace) -> int:
         bad = [v for v in sweep_values if not 0 < v <= 0.9]
         if bad:
             raise CliError(f"--sweep-remnant values must be in (0, 0.9]; got {bad}")
+        if len({f"{v:g}" for v in sweep_values}) != len(sweep_values):
+            raise CliError(f"--sweep-remnant values must differ; got {args.sweep_remnant!r}")
     out = Path(args.out)
     try:
         with _executor(args) as executor:
@@ -136,7 +138,7 @@ def _run(
 ) -> int:
     """The study, its report, the sweep and its report, on ``executor`` (``None``: a pool)."""
     from mlid.report import write_report
-    from mlid.study import StudyError, StudySettings, run_study
+    from mlid.study import StudyError, StudySettings, run_studies, run_study
 
     try:
         result = run_study(
@@ -144,22 +146,29 @@ def _run(
         )
         # The main report first: a failing sweep must not lose it.
         summary = write_report(result, out, started=t0)
-        sweep = []
-        for r in sweep_values:
-            # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
-            # reachable for any r < 1; see README.
-            s_r = StudySettings(
-                runs=args.sweep_runs,
-                seed=args.seed,
-                remnant_ratio=r,
-                remnant_definition="contribution",
-                chunk_size=args.chunk_size,
-                arx_orders=result.arx_orders,
-                recipe=recipe,
-                arx_rate=arx_rate,
+        # The sweep reads r as the remnant's share of the control power (Sec. V.B.6),
+        # reachable for any r < 1; see README. Its points' chunks all go to the executor at
+        # once, each point in its own directory.
+        points = [
+            (
+                StudySettings(
+                    runs=args.sweep_runs,
+                    seed=args.seed,
+                    remnant_ratio=r,
+                    remnant_definition="contribution",
+                    chunk_size=args.chunk_size,
+                    arx_orders=result.arx_orders,
+                    recipe=recipe,
+                    arx_rate=arx_rate,
+                ),
+                out / "sweep" / f"r{r:g}",
             )
-            s_dir = out / "sweep" / f"r{r:g}"
-            sweep.append((r, run_study(s_r, s_dir, executor=executor, progress=not args.quiet)))
+            for r in sweep_values
+        ]
+        sweep = []
+        if points:
+            results = run_studies(points, executor=executor, progress=not args.quiet)
+            sweep = list(zip(sweep_values, results, strict=True))
     except StudyError as exc:
         raise CliError(str(exc)) from None
     if sweep:

@@ -281,18 +281,12 @@ def _run_chunks(
             for p, i in todo
         }
         while pending:
-            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for fut in finished:
+            finished = cf.wait(pending, return_when=cf.FIRST_COMPLETED).done
+            while finished:
+                fut = finished.pop()
                 plan = pending.pop(fut)
-                chunk: ChunkResult = fut.result()
-                del fut
-                write_chunk(
-                    chunk_path(plan.chunk_dir, chunk.index), chunk, plan.settings, plan.arx_orders
-                )
-                _warn_failed_runs(chunk, plan.settings)
-                plan.stored(chunk)
-                index = chunk.index
-                del chunk  # taken or on disk: not held until the last chunk arrives
+                index = _store(fut.result(), plan)
+                del fut  # its chunk is taken or on disk: not held until the last arrives
                 if bar is not None:
                     bar.update(1)
                 if on_chunk is not None:
@@ -300,6 +294,14 @@ def _run_chunks(
     finally:
         if bar is not None:
             bar.close()
+
+
+def _store(chunk: ChunkResult, plan: _Plan) -> int:
+    """Write ``chunk`` to its file, warn of its failed runs, hand it to ``plan``; its index."""
+    write_chunk(chunk_path(plan.chunk_dir, chunk.index), chunk, plan.settings, plan.arx_orders)
+    _warn_failed_runs(chunk, plan.settings)
+    plan.stored(chunk)
+    return chunk.index
 
 
 def _warn_failed_runs(chunk: ChunkResult, settings: StudySettings) -> None:
@@ -318,7 +320,7 @@ def _warn_failed_runs(chunk: ChunkResult, settings: StudySettings) -> None:
         f"chunk {chunk.index}: {rows.size} of {runs.n_runs} runs failed and are NaN rows "
         f"(counted in the report's summary.json): {listed}{more}",
         StudyWarning,
-        stacklevel=4,
+        stacklevel=5,
     )
 
 

@@ -263,10 +263,10 @@ class StudySummary:
 
 
 def _fields(prefix: str, obj: Any) -> dict[str, Any]:
+    """The array and number fields of the dataclass ``obj``, named ``prefix/field``."""
+    values = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
     return {
-        f"{prefix}/{f.name}": getattr(obj, f.name)
-        for f in dataclasses.fields(obj)
-        if getattr(obj, f.name) is not None and f.name != "settings"
+        f"{prefix}/{k}": v for k, v in values.items() if isinstance(v, (np.ndarray, int, float))
     }
 
 
@@ -278,7 +278,11 @@ class StudyAccumulator:
     """
 
     def __init__(self) -> None:
-        self._first: StudyRuns | None = None
+        # Of the first chunk only what the summary shows: its input frequencies and its first
+        # run's estimates (Fig. 8).
+        self._omega: NDArray[np.float64] | None = None
+        self._first_run_arx: FrequencyResponseEstimate | None = None
+        self._first_runs: dict[str, FrequencyResponseEstimate] = {}
         self._scalars: dict[str, dict[str, list[Any]]] = {}
         self._moments: dict[str, dict[str, MagnitudeMoments]] = {}
         self._spectra: ForcingSpectra | None = None
@@ -299,8 +303,10 @@ class StudyAccumulator:
         part : StudyRuns
             The runs that follow those taken so far.
         """
-        if self._first is None:
-            self._first = part
+        if self._omega is None:
+            self._omega = part.omega
+            self._first_run_arx = part.first_run_arx
+            self._first_runs = {name: m.estimate.run(0) for name, m in part.methods.items()}
         ok = ~part.failed
         for name, m in part.methods.items():
             lists = self._scalars.setdefault(name, {})
@@ -325,18 +331,17 @@ class StudyAccumulator:
         ValueError
             When no chunk was taken.
         """
-        first = self._first
-        if first is None or self._spectra is None:
+        if self._omega is None or self._spectra is None:
             raise ValueError("a study's summary needs at least one chunk of runs")
         methods = {
-            name: _method_summary(self._scalars[name], self._moments[name], m)
-            for name, m in first.methods.items()
+            name: _method_summary(self._scalars[name], self._moments[name], first)
+            for name, first in self._first_runs.items()
         }
         return StudySummary(
-            omega=first.omega,
+            omega=self._omega,
             methods=methods,
             spectra=self._spectra,
-            first_run_arx=first.first_run_arx,
+            first_run_arx=self._first_run_arx,
             status=np.concatenate(self._status),
             failures=dict(self._failures),
         )
@@ -356,7 +361,7 @@ def _method_scalars(m: MethodRuns) -> dict[str, Any]:
 def _method_summary(
     lists: Mapping[str, list[Any]],
     moments: dict[str, MagnitudeMoments],
-    first: MethodRuns,
+    first: FrequencyResponseEstimate,
 ) -> MethodSummary:
     """The gathered per-run scalars joined, with the moments and the first run's estimate."""
     joined = {k: None if v[0] is None else np.concatenate(v) for k, v in lists.items()}
@@ -374,5 +379,5 @@ def _method_summary(
         identified={r: stats("identified", r) for r in RESPONSES},
         fitted={r: stats("fitted", r) for r in RESPONSES},
         moments=dict(moments),
-        first_run=first.estimate.run(0),
+        first_run=first,
     )

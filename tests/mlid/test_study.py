@@ -198,6 +198,7 @@ def test_output_path_is_a_file(tmp_path: Path) -> None:
         (["--runs", "1"], "runs >= 2"),
         (["--remnant-ratio", "1.5"], r"in \[0, 0.9\]"),
         (["--sweep-remnant", "0.1,x"], "comma-separated numbers"),
+        (["--sweep-remnant", "0.1,0.2,0.10"], "values must differ"),
     ],
 )
 def test_reproduce_cli_bad_input(tmp_path: Path, capsys, argv, match) -> None:
