@@ -126,3 +126,24 @@ def test_no_scheduler_at_the_address_is_a_clear_error() -> None:
     with pytest.raises(StudyError, match=r"--scheduler expects an address tcp://HOST:PORT"):
         with dask_executor("localhost"):
             pass
+
+
+@pytest.mark.slow
+def test_dask_runs_a_sweeps_points_together(executor: DaskChunkExecutor, tmp_path: Path) -> None:
+    # Every point's chunks on the cluster at once: each point's chunk files are those of the
+    # point run alone on the process pool, bit for bit.
+    import dataclasses
+
+    from mlid.study import run_studies
+
+    points = [
+        dataclasses.replace(SETTINGS, runs=4, remnant_ratio=r, remnant_definition="contribution")
+        for r in (0.1, 0.3)
+    ]
+    dirs = [tmp_path / "together" / f"r{s.remnant_ratio:g}" for s in points]
+    together = run_studies(list(zip(points, dirs, strict=True)), executor=executor, progress=False)
+    for s, d, res in zip(points, dirs, together, strict=True):
+        alone = tmp_path / "alone" / d.name
+        run_study(s, alone, progress=False)
+        assert res.runs.n_runs == s.runs
+        assert _arrays(d, s.n_chunks) == _arrays(alone, s.n_chunks)
