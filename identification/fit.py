@@ -108,6 +108,7 @@ __all__ = [
     "fit_frequency_response",
     "fit_pilot_model",
     "fit_pilot_model_batch",
+    "parameter_covariance",
     "pilot_model_frf",
     "pilot_model_jacobian",
 ]
@@ -411,6 +412,69 @@ def _crlb(
         dof = max(4 * nf - _NP, 1)
         inv_diag = inv_diag * (cost / dof)[:, None]
     return inv_diag
+
+
+def parameter_covariance(
+    fit: PilotModelFit, estimate: FrequencyResponseEstimate, covariance: ArrayLike
+) -> NDArray[np.float64]:
+    r"""Covariance of the fitted parameters when the estimate's errors have covariance ``C``.
+
+    The first-order (sandwich) covariance of the weighted least-squares fit,
+
+    .. math::
+
+        \operatorname{cov}\hat\theta = F^{-1} J^T \Sigma^{-1} C \Sigma^{-1} J F^{-1},
+        \qquad F = J^T \Sigma^{-1} J,
+
+    with ``J`` the derivatives of ``[Re Hpe, Im Hpe, Re Hpx, Im Hpx]`` of the model at the
+    fitted parameters and ``Sigma`` the fit's weights (``sigma_|H|^2`` of the estimate, or 1
+    with unit weights). For the independent, circular errors Eq. (A4) assumes,
+    ``C = Sigma``, this is ``F^{-1}``, the bound of ``crlb_normalisation="fisher"``. A
+    parametric estimate's errors are correlated over frequency and between ``Hpe`` and
+    ``Hpx`` (:func:`identification.pipeline.arx_frf_covariance`); its fitted parameters then
+    spread by this covariance, not by the bound.
+
+    Parameters
+    ----------
+    fit : PilotModelFit
+        A fit of ``estimate`` (:func:`fit_frequency_response`).
+    estimate : FrequencyResponseEstimate
+        The estimate fitted (one run), at ``nf`` frequencies.
+    covariance : array_like, shape (4 nf, 4 nf)
+        Covariance of ``[Re Hpe, Im Hpe, Re Hpx, Im Hpx]`` (blocks of ``nf``)
+        [(control unit / rad)^2].
+
+    Returns
+    -------
+    ndarray, shape (7, 7)
+        In ``FIT_PARAMETER_NAMES`` order [products of the parameters' units]; NaN where the
+        information matrix ``F`` is singular.
+    """
+    w = np.asarray(estimate.omega, dtype=float)
+    nf = w.size
+    C = np.asarray(covariance, dtype=float)
+    if C.shape != (4 * nf, 4 * nf) or not np.all(np.isfinite(C)):
+        raise InputError(
+            f"covariance must be a finite ({4 * nf}, {4 * nf}) matrix for {nf} frequencies; "
+            f"got shape {C.shape}"
+        )
+    if estimate.n_runs is not None:
+        raise InputError("parameter_covariance takes an estimate of one run")
+    p = fit.parameters
+    _, _, dpe, dpx = pilot_model_jacobian(p.fit_vector(), w, p.tau_v1, p.tau_v2)
+    if estimate.std_mag_Hpe is None or estimate.std_mag_Hpx is None:
+        s_pe = s_px = np.ones(nf)
+    else:
+        s_pe, s_px = np.asarray(estimate.std_mag_Hpe), np.asarray(estimate.std_mag_Hpx)
+    s = np.concatenate([s_pe, s_pe, s_px, s_px])
+    J = np.concatenate([dpe.real, dpe.imag, dpx.real, dpx.imag]) / s[:, None]  # (4 nf, 7)
+    F = J.T @ J
+    try:
+        Fi = np.linalg.inv(F)
+    except np.linalg.LinAlgError:
+        return np.full((_NP, _NP), np.nan)
+    G = Fi @ J.T  # (7, 4 nf)
+    return G @ (C / np.outer(s, s)) @ G.T
 
 
 # ========================================================================= crossover model

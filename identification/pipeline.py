@@ -42,6 +42,7 @@ __all__ = [
     "ArxResult",
     "Identification",
     "arx_estimate",
+    "arx_frf_covariance",
     "choose_structure",
     "cross_validation_vaf",
     "fc_estimate",
@@ -261,6 +262,39 @@ def arx_estimate(
         vaf_percent=vaf_percent,
         source=episode,
     )
+
+
+def arx_frf_covariance(arx: ArxResult, run: int = 0) -> NDArray[np.float64]:
+    r"""Joint covariance of the ARX estimate at its frequencies, from the parameter covariance.
+
+    The first-order propagation of the ARX coefficients' covariance ``P`` through the
+    sensitivity of Eq. (18), :math:`C = G P G^T` with ``G`` the derivatives of
+    ``[Re Hpe, Im Hpe, Re Hpx, Im Hpx]`` with respect to the coefficients. Its diagonal
+    holds the variances of Eqs. (16)-(18) (along ``H``: ``Var|H|``); its off-diagonal
+    blocks the covariances between frequencies and between ``Hpe`` and ``Hpx``, which are
+    large: the ``2 nf`` complex values are functions of only ``na + nb_e + nb_x``
+    coefficients fitted to the same data.
+
+    Parameters
+    ----------
+    arx : ArxResult
+        :func:`identify`'s ``arx`` (one structure for all runs).
+    run : int
+        The run of a batch model (the averaged data's model has one).
+
+    Returns
+    -------
+    ndarray, shape (4 nf, 4 nf)
+        Real covariance of ``[Re Hpe, Im Hpe, Re Hpx, Im Hpx]`` (blocks of ``nf``)
+        [(control unit / rad)^2], ``nf`` the estimate's frequencies.
+    """
+    if isinstance(arx.model, list):
+        raise InputError("arx_frf_covariance needs one model structure (pooled, not per-run)")
+    model = arx.model if arx.model.n_runs is None else arx.model.run(run)
+    w = np.asarray(arx.estimate.omega, dtype=float)
+    _, _, ge, gx = model._frf_and_gradient(w)  # (p, nf) each: the sensitivity of Eq. (18)
+    g = np.concatenate([ge.real, ge.imag, gx.real, gx.imag], axis=-1)  # (p, 4 nf)
+    return g.T @ model.P @ g
 
 
 def _working_signals(

@@ -19,7 +19,13 @@ every parameter is tested with the repeated-measures ANOVA of
 themselves when none is given).
 
 Where the truth is known (simulated pilot models), every fitted parameter is compared with it
-in units of its CRLB standard deviation.
+in units of its CRLB standard deviation (Eq. (A4)), and the ARX fits also in units of the
+standard deviation their estimate's joint covariance gives
+(:func:`identification.fit.parameter_covariance` with
+:func:`identification.pipeline.arx_frf_covariance`). The two differ because Eq. (A4) treats
+the estimate's errors as independent over frequency and between ``Hpe`` and ``Hpx``; the
+ARX estimate's are not (its FRFs at 24 frequencies are functions of some 25 coefficients
+fitted to the same data), and on averaged data its fits spread up to four times the bound.
 """
 
 from __future__ import annotations
@@ -67,6 +73,9 @@ class CellAnalysis:
         ARX VAF of each single trial, same structure [%].
     vaf_bj : ndarray, shape (bj_trials,)
         Box-Jenkins VAF of the first ``bj_trials`` single trials [%] (NaN: not usable).
+    arx_std_full : dict of str to float
+        Standard deviation of each ARX-fitted parameter from the ARX estimate's joint
+        covariance (see the module notes) [unit of the parameter].
     """
 
     subject: str
@@ -77,13 +86,23 @@ class CellAnalysis:
     vaf_averaged: float
     vaf_single: NDArray[np.float64]
     vaf_bj: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    arx_std_full: dict[str, float] = field(default_factory=dict)
 
-    def z_scores(self, method: str) -> NDArray[np.float64] | None:
-        """``(fitted - true) / CRLB std`` of the seven parameters, or ``None`` (no truth)."""
+    def z_scores(self, method: str, std: str = "crlb") -> NDArray[np.float64] | None:
+        """``(fitted - true) / std`` of the seven parameters, or ``None`` (no truth).
+
+        ``std``: ``"crlb"`` (the CRLB std, Eq. (A4)) or ``"full"`` (ARX only: from the
+        estimate's joint covariance, :attr:`arx_std_full`).
+        """
         if self.truth is None:
             return None
         fit = self.fits[method]
-        sd = np.array([fit.crlb_std[n] for n in FIT_PARAMETER_NAMES])
+        if std == "full" and method == "arx":
+            sd = np.array([self.arx_std_full[n] for n in FIT_PARAMETER_NAMES])
+        elif std == "crlb":
+            sd = np.array([fit.crlb_std[n] for n in FIT_PARAMETER_NAMES])
+        else:
+            raise ValueError(f"std must be 'crlb', or 'full' for method 'arx'; got {std!r}")
         return (fit.parameters.fit_vector() - self.truth.fit_vector()) / sd
 
 
@@ -97,12 +116,14 @@ def analyse_cell(cell: Cell, recipe: Any, bj_trials: int = 0) -> CellAnalysis:
     bj_trials : int
         Single trials also identified with Box-Jenkins.
     """
-    from identification.fit import fit_frequency_response
-    from identification.pipeline import identify
+    from identification.fit import fit_frequency_response, parameter_covariance
+    from identification.pipeline import arx_frf_covariance, identify
 
     avg = identify(cell.episode, recipe.replace(average=True))
     fits = {m: fit_frequency_response(avg.estimate(m), settings=recipe.fit) for m in METHODS}
     assert avg.arx is not None
+    cov = parameter_covariance(fits["arx"], avg.arx.estimate, arx_frf_covariance(avg.arx))
+    std_full = dict(zip(FIT_PARAMETER_NAMES, np.sqrt(np.diag(cov)).tolist(), strict=True))
     orders = avg.arx.estimate.settings["orders"]
     chosen = tuple(orders[k] for k in ("na", "nb_e", "nb_x", "nk_e", "nk_x"))
     single = identify(
@@ -119,6 +140,7 @@ def analyse_cell(cell: Cell, recipe: Any, bj_trials: int = 0) -> CellAnalysis:
         vaf_averaged=float(avg.arx.vaf_percent[0]),
         vaf_single=np.asarray(single.arx.vaf_percent, dtype=float),
         vaf_bj=vaf_bj,
+        arx_std_full=std_full,
     )
 
 
@@ -192,14 +214,15 @@ class ExperimentAnalysis:
         """Share of cells whose seven fitted parameters all lie within ``sigmas`` CRLB std.
 
         Per method: ``cells`` (with a truth), ``within`` (cells all within), ``share``,
-        ``parameters_within`` (share of single parameter comparisons), ``max_abs_z``.
+        ``parameters_within`` (share of single parameter comparisons), ``max_abs_z``; and
+        ``arx_full``: the same for the ARX fits in units of :attr:`CellAnalysis.arx_std_full`.
         """
         out: dict[str, Any] = {}
         known = [c for c in self.cells if c.truth is not None]
-        for m in METHODS:
-            z = np.array([c.z_scores(m) for c in known]).reshape(-1, len(FIT_PARAMETER_NAMES))
+        for key, m, std in (*((m, m, "crlb") for m in METHODS), ("arx_full", "arx", "full")):
+            z = np.array([c.z_scores(m, std) for c in known]).reshape(-1, len(FIT_PARAMETER_NAMES))
             ok = np.abs(z) <= sigmas
-            out[m] = {
+            out[key] = {
                 "cells": len(known),
                 "within": int(ok.all(axis=1).sum()),
                 "share": float(ok.all(axis=1).mean()) if known else float("nan"),
@@ -287,9 +310,7 @@ def analyse_experiment(
     progress : bool
         A tqdm bar over the cells.
     """
-    from identification.recipe import load_recipe
-
-    recipe = load_recipe(protocol.recipe)
+    recipe = protocol.identification_recipe()
     it: Any = cells
     if progress:
         from tqdm.auto import tqdm

@@ -17,6 +17,9 @@ it:
     figure_subject = "S1"    # Fig. 16: one subject, one condition
     figure_condition = "DR"
 
+    [recipe]                 # optional: fields of the recipe replacing the named one's
+    max_order = 12           # (identification.recipe.IdentificationSettings)
+
     [task]                   # shared by every condition
     dt = 0.01                # [s]
     run_in = 8.08            # [s]
@@ -172,6 +175,9 @@ class ExperimentProtocol:
     seed : int
     recipe : str
         ``"default"``, ``"paper"`` or the path of a recipe ``.json``.
+    recipe_changes : dict
+        Fields of :class:`~identification.recipe.IdentificationSettings` that replace the
+        named recipe's (the ``[recipe]`` table); :meth:`identification_recipe` applies them.
     remnant_ratio : float
         ``var(n) / var(u)`` of the simulated pilot models [-].
     steady_state : bool
@@ -199,6 +205,29 @@ class ExperimentProtocol:
     subjects: tuple[Subject, ...]
     figure_subject: str
     figure_condition: str
+    recipe_changes: dict[str, Any] = field(default_factory=dict)
+
+    def identification_recipe(self) -> Any:
+        """The recipe the cells are identified with: ``recipe`` with ``recipe_changes``.
+
+        Raises
+        ------
+        ProtocolError
+            If the named recipe cannot be loaded or a change is refused (its message).
+        """
+        from identification.recipe import IdentificationSettings, RecipeError, load_recipe
+
+        try:
+            base = load_recipe(self.recipe)
+        except RecipeError as exc:
+            raise ProtocolError(f"{self.source}: [experiment] recipe: {exc}") from None
+        if not self.recipe_changes:
+            return base
+        record = {**base.to_dict(), **self.recipe_changes}
+        try:
+            return IdentificationSettings.from_dict(record, source=f"{self.source}: [recipe]")
+        except RecipeError as exc:
+            raise ProtocolError(str(exc)) from None
 
     def condition(self, name: str) -> Condition:
         """The condition called ``name``."""
@@ -387,7 +416,7 @@ def load_protocol(path: str | Path) -> ExperimentProtocol:
         data = tomllib.loads(source.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ProtocolError(f"{source}: not a valid TOML file ({exc})") from None
-    unknown = set(data) - {"experiment", "task", "conditions", "subjects"}
+    unknown = set(data) - {"experiment", "recipe", "task", "conditions", "subjects"}
     if unknown:
         raise _fail(source, "top level", f"unknown tables {sorted(unknown)}")
     exp = _checked_table(source, "experiment", data.get("experiment", {}), _EXPERIMENT_KEYS)
@@ -416,13 +445,16 @@ def load_protocol(path: str | Path) -> ExperimentProtocol:
     forcing = task.get("forcing", "paper")
     if forcing != "paper" and not Path(forcing).is_absolute():
         task["forcing"] = str(source.parent / forcing)
+    changes = data.get("recipe", {})
+    if not isinstance(changes, dict):
+        raise _fail(source, "recipe", f"must be a table; got {type(changes).__name__}")
     fig_s = exp.get("figure_subject", subjects[0].name)
     fig_c = exp.get("figure_condition", conditions[0].name)
     if fig_s not in [s.name for s in subjects]:
         raise _fail(source, "experiment", f"figure_subject {fig_s!r} is not a subject")
     if fig_c not in [c.name for c in conditions]:
         raise _fail(source, "experiment", f"figure_condition {fig_c!r} is not a condition")
-    return ExperimentProtocol(
+    protocol = ExperimentProtocol(
         source=source,
         name=exp.get("name", source.stem),
         trials=exp.get("trials", 10),
@@ -436,4 +468,8 @@ def load_protocol(path: str | Path) -> ExperimentProtocol:
         subjects=subjects,
         figure_subject=fig_s,
         figure_condition=fig_c,
+        recipe_changes=dict(changes),
     )
+    if changes:
+        protocol.identification_recipe()  # refuse a bad change now, not after the flights
+    return protocol

@@ -116,6 +116,15 @@ def test_scale_factors_reach_the_task() -> None:
         ),
         ("[experiment\n", r"p\.toml: not a valid TOML file"),
         (_minimal() + "[extra]\n", r"\[top level\] unknown tables \['extra'\]"),
+        (
+            _minimal() + "[recipe]\nmax_ordre = 12\n",
+            r"p\.toml: \[recipe\]: unknown recipe field\(s\) \['max_ordre'\]",
+        ),
+        (
+            _minimal() + "[recipe]\nmax_order = 0\n",
+            r"p\.toml: \[recipe\]: recipe max_order must be a whole number >= 1",
+        ),
+        ("recipe = 3\n" + _minimal(), r"\[recipe\] must be a table"),
     ],
 )
 def test_bad_protocols_are_refused_naming_file_table_key(
@@ -123,6 +132,19 @@ def test_bad_protocols_are_refused_naming_file_table_key(
 ) -> None:
     with pytest.raises(ProtocolError, match=match):
         load_protocol(_protocol(tmp_path, body))
+
+
+def test_recipe_table_replaces_fields_of_the_named_recipe(tmp_path: Path) -> None:
+    from identification.recipe import IdentificationSettings
+
+    p = load_protocol(_protocol(tmp_path, _minimal() + "[recipe]\nmax_order = 10\n"))
+    assert p.identification_recipe() == IdentificationSettings.default().replace(max_order=10)
+    plain = load_protocol(_protocol(tmp_path, _minimal(), "plain.toml"))
+    assert plain.recipe_changes == {}
+    assert plain.identification_recipe() == IdentificationSettings.default()
+    # the shipped protocol: the default recipe with ARX orders up to 12 (its notes say why)
+    sec6 = load_protocol(SEC6).identification_recipe()
+    assert sec6 == IdentificationSettings.default().replace(max_order=12)
 
 
 def test_missing_protocol_and_recorded_files(tmp_path: Path) -> None:

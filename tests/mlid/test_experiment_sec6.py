@@ -52,15 +52,29 @@ def test_motion_effect_direction_as_table4(sec6) -> None:
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured on this protocol: all 7 parameters "
-    "within 3 CRLB std in 2 of 16 cells (ARX) and 8 of 16 (FC); 63 % / 88 % of the single "
-    "parameter comparisons. The averaged data's ARX estimate is biased beyond its CRLB "
-    "(|z| up to 13 for tau_vl, 9 for Kv): the bound is a variance bound only",
+    reason="measured on this protocol (ARX orders to 12): all 7 parameters within 3 CRLB std "
+    "in 4 of 16 cells (ARX) and 8 of 16 (FC); 75 % / 88 % of the single parameter "
+    "comparisons. Eq. (A4) takes the estimate's errors as independent over frequency and "
+    "between Hpe and Hpx; both estimates' errors are correlated (ARX: 48 complex values from "
+    "some 25 coefficients; FC: interpolated coefficients shared by neighbouring frequencies), "
+    "and over 40 seeds of S3/TR the fits spread 1.4-3.8 (ARX) and 1.8-3.9 (FC) times the "
+    "bound, so even unbiased fits cannot reach 90 % of cells in CRLB units",
 )
 def test_fits_within_3_crlb_of_the_truth_in_90_percent_of_cells(sec6) -> None:
     t = sec6.truth_summary(3.0)
     assert t["arx"]["share"] >= 0.9
     assert t["fc"]["share"] >= 0.9
+
+
+@pytest.mark.slow
+def test_arx_fits_within_3_std_of_their_joint_covariance_in_90_percent_of_cells(sec6) -> None:
+    # The ARX estimate's own joint covariance (arx_frf_covariance) carried through the fit
+    # (parameter_covariance) accounts for the correlated errors the CRLB leaves out; with it
+    # the averaged data's fits lie within 3 std of the truth in 90 % of the cells (measured
+    # 15 of 16, 99 % of single comparisons), i.e. the misses in CRLB units are the bound's,
+    # not a bias of the estimate.
+    t = sec6.truth_summary(3.0)["arx_full"]
+    assert t["share"] >= 0.9
 
 
 @pytest.mark.slow
