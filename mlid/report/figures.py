@@ -4,10 +4,13 @@ Every figure is a :class:`matplotlib.figure.Figure` saved with ``fig.savefig``: 
 state and no backend switch, so drawing a report leaves the caller's matplotlib as it was.
 
 The figures are independent, so on POSIX they are drawn in forked worker processes, one per
-core (:func:`draw_figures`): the workers inherit the runs and matplotlib without a copy or an
-import, and a report of the 10,000-run study takes about half the time of drawing in turn.
-Where forking is unsafe or unavailable (no ``fork`` start method, one core, or threads other
-than tqdm's monitor alive in this process, e.g. a Dask client's) they are drawn in turn.
+core (:func:`start_figures`; a report's study and sweep figures in one pool): the workers
+inherit the runs and matplotlib without a copy or an import, and the report computes its
+tables and readings while they draw. Where forking is unsafe or unavailable (no ``fork``
+start method, one core, or threads other than tqdm's monitor alive in this process, e.g. a
+Dask client's) they are drawn in turn. The axes sit at fixed margins (no ``tight_layout``,
+no ``bbox_inches="tight"``: each lays every text out once more, measured as a third to a
+half of a figure's time).
 """
 
 from __future__ import annotations
@@ -47,8 +50,11 @@ __all__ = [
     "ONE_SIGMA",
     "STUDY_FIGURES",
     "SWEEP_FIGURES",
+    "PendingFigures",
     "draw_figures",
     "preload_matplotlib",
+    "report_figures",
+    "start_figures",
     "study_figures",
     "sweep_figures",
 ]
@@ -61,15 +67,43 @@ ONE_SIGMA = 0.6826894921370859
 _COLOR = {m: f"C{i}" for i, m in enumerate(METHOD_LABELS)}
 
 
-def _figure(figsize: tuple[float, float]) -> Any:
+#: Margins around the axes [in]: room for the suptitle and titles (top), the tick labels and
+#: the x label (bottom), the y tick labels (left).
+_MARGINS = {"left": 0.75, "right": 0.25, "bottom": 0.6, "top": 0.8}
+
+
+def _figure(figsize: tuple[float, float], *, wspace: float = 0.2, hspace: float = 0.3) -> Any:
+    """A figure whose axes sit at fixed margins (:data:`_MARGINS`).
+
+    Fixed margins instead of ``tight_layout`` or ``bbox_inches="tight"``: each of those lays
+    out every text of the figure once more before it is drawn (a third to a half of a
+    figure's time, measured), and the figures' texts are known to fit these margins.
+
+    Parameters
+    ----------
+    figsize : (float, float)
+        Width and height [in].
+    wspace, hspace : float
+        Space between the axes, as a fraction of the mean axes width and height.
+    """
     from matplotlib.figure import Figure
 
-    return Figure(figsize=figsize)
+    w, h = figsize
+    fig = Figure(figsize=figsize)
+    fig.subplots_adjust(
+        left=_MARGINS["left"] / w,
+        right=1 - _MARGINS["right"] / w,
+        bottom=_MARGINS["bottom"] / h,
+        top=1 - _MARGINS["top"] / h,
+        wspace=wspace,
+        hspace=hspace,
+    )
+    return fig
 
 
 def _save(fig: Any, path: Path) -> None:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        fig.savefig(tmp, dpi=110)
 
 
 def _mean_and_interval(ax: Any, x: float, values: NDArray, color: str) -> None:
@@ -160,7 +194,7 @@ def _fig11_fit_bode(runs: StudySummary, path: Path) -> None:
 
 def _fig12_parameters(runs: StudySummary, path: Path) -> None:
     """Fig. 12: means and 95 % intervals of the fitted parameters (dashed: true)."""
-    fig = _figure((14, 3.5))
+    fig = _figure((14, 3.5), wspace=0.55)
     axs = fig.subplots(1, len(FIT_PARAMETER_NAMES))
     for j, name in enumerate(FIT_PARAMETER_NAMES):
         for x, m in enumerate(METHOD_LABELS):
@@ -170,14 +204,13 @@ def _fig12_parameters(runs: StudySummary, path: Path) -> None:
         axs[j].set_xlim(-0.6, len(METHOD_LABELS) - 0.4)
         axs[j].set_title(name)
     fig.suptitle("Fig. 12: parameter means and 95 % intervals (dashed: true)")
-    fig.tight_layout()
     _save(fig, path)
 
 
 def _fig13_statistics(runs: StudySummary, path: Path) -> None:
     """Fig. 13: the statistics of identifications and fits, means and 95 % intervals."""
     panels = [(stat, resp) for stat in STATISTICS for resp in RESPONSES]
-    fig = _figure((15, 6))
+    fig = _figure((15, 6), wspace=0.3, hspace=0.45)
     axs = fig.subplots(2, -(-len(panels) // 2))
     for a, (stat, resp) in zip(axs.ravel(), panels, strict=True):
         ticks = []
@@ -191,7 +224,6 @@ def _fig13_statistics(runs: StudySummary, path: Path) -> None:
         a.set_xticks(range(len(ticks)), ticks, fontsize=7)
         a.set_title(stat.label.format(resp=resp), fontsize=9)
     fig.suptitle("Fig. 13: statistics, means and 95 % intervals (id: identification, fit: model)")
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -252,7 +284,7 @@ def _fig14_coherence(sweep: Sweep, path: Path) -> None:
 def _fig15_statistics_vs_remnant(sweep: Sweep, path: Path) -> None:
     """Fig. 15: mean RMSE, WMSE and SMV over runs against the remnant ratio."""
     rs = [r for r, _ in sweep]
-    fig = _figure((13, 6.5))
+    fig = _figure((13, 6.5), wspace=0.3, hspace=0.4)
     axs = fig.subplots(len(RESPONSES), -(-len(SWEEP_STATISTICS) // len(RESPONSES)))
     for a, (stat, resp) in zip(axs.ravel(), SWEEP_STATISTICS, strict=True):
         for m, label in METHOD_LABELS.items():
@@ -262,7 +294,6 @@ def _fig15_statistics_vs_remnant(sweep: Sweep, path: Path) -> None:
         a.set_xlabel("remnant power ratio")
     axs[0, 0].legend(fontsize=8)
     fig.suptitle("Fig. 15: statistics vs remnant power ratio (means over runs)")
-    fig.tight_layout()
     _save(fig, path)
 
 
@@ -292,16 +323,31 @@ def sweep_figures(sweep: Sweep, out: Path) -> dict[str, str]:
 
 
 # ------------------------------------------------------------------ drawing in parallel
-#: Seconds to draw each figure of the 10,000-run study (measured on a 2-core machine): the
-#: workers take the longest first, so that no long figure is left for the end.
-_DRAW_SECONDS = {"fig13": 0.84, "fig8": 0.76, "fig12": 0.67, "fig11": 0.63, "fig10": 0.48}
+#: CPU seconds to draw each figure of the 10,000-run study (measured on a 2-core machine,
+#: fixed margins): the workers take the longest first, so that no long figure is left for
+#: the end.
+_DRAW_SECONDS = {
+    "fig8": 0.58,
+    "fig13": 0.55,
+    "fig11": 0.54,
+    "fig15": 0.5,
+    "fig10": 0.36,
+    "fig12": 0.33,
+    "fig14": 0.27,
+    "fig9": 0.25,
+}
 
 #: What the forked figure workers draw from (set only while a pool is open).
 _FORKED: dict[str, Any] = {}
 
+#: A figure to draw: file name, drawing function of ``(data, path)``, its data.
+FigureJob = tuple[str, Callable[[Any, Path], None], Any]
+
 
 #: Name of a thread running :func:`preload_matplotlib`; drawing waits for it to end.
 PRELOAD_THREAD = "mlid-preload-matplotlib"
+
+_PRELOADED: list[bool] = []
 
 
 def preload_matplotlib() -> None:
@@ -309,8 +355,11 @@ def preload_matplotlib() -> None:
 
     For a caller with idle time before the report, e.g. a thread started while the study's
     chunks run (``mlid reproduce`` does so when the first chunk is stored), named
-    :data:`PRELOAD_THREAD` so that :func:`draw_figures` waits for it before it forks.
+    :data:`PRELOAD_THREAD` so that :func:`draw_figures` waits for it before it forks. Done
+    once per process: later calls return at once.
     """
+    if _PRELOADED:
+        return
     import io
 
     from matplotlib.figure import Figure
@@ -322,7 +371,8 @@ def preload_matplotlib() -> None:
     ax.semilogx([0.1, 10.0], [0.0, 1.0], "o-", label="x")
     ax.set_title("t")
     ax.legend()
-    fig.savefig(io.BytesIO(), format="png", dpi=20, bbox_inches="tight")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+    _PRELOADED.append(True)
 
 
 def _forkable() -> bool:
@@ -335,8 +385,80 @@ def _forkable() -> bool:
 
 
 def _draw_forked(key: str, path: str) -> None:
-    _, draw = _FORKED["figures"][key]
-    draw(_FORKED["data"], Path(path))
+    _, draw, data = _FORKED["jobs"][key]
+    draw(data, Path(path))
+
+
+class PendingFigures:
+    """Figures being drawn in forked workers (:func:`start_figures`); :meth:`wait` for them."""
+
+    def __init__(
+        self, names: dict[str, str], pool: cf.Executor | None, futures: list[cf.Future]
+    ) -> None:
+        self.names, self._pool, self._futures = names, pool, futures
+
+    def wait(self) -> dict[str, str]:
+        """Wait until every figure is written; figure key -> file name.
+
+        Raises
+        ------
+        Exception
+            The first error of a drawing (e.g. an ``OSError`` of a full disk).
+        """
+        try:
+            for fut in self._futures:
+                fut.result()
+        finally:
+            self.cancel()
+        return self.names
+
+    def cancel(self) -> None:
+        """Stop the workers (figures not started are not drawn)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            _FORKED.clear()
+
+
+def start_figures(
+    jobs: Mapping[str, FigureJob], out: Path, *, workers: int | None = None
+) -> PendingFigures:
+    """Start drawing ``jobs`` into ``out``: in forked workers where safe, else in turn (done
+    when this returns).
+
+    The caller may compute while the workers draw (the report writes its tables), then
+    :meth:`PendingFigures.wait` for them.
+
+    Parameters
+    ----------
+    jobs : mapping
+        Figure key -> (file name, drawing function of ``(data, path)``, data).
+    out : Path
+        Report directory.
+    workers : int, optional
+        Worker processes (one per core by default, at most one per figure); 1 draws in turn.
+    """
+    for thread in threading.enumerate():
+        if thread.name == PRELOAD_THREAD:
+            thread.join()
+    names = {key: name for key, (name, _, _) in jobs.items()}
+    n = min(len(jobs), workers or os.cpu_count() or 1)
+    if n < 2 or not _forkable():
+        for name, draw, data in jobs.values():
+            draw(data, out / name)
+        return PendingFigures(names, None, [])
+    preload_matplotlib()  # imported once here, inherited by the workers
+    _FORKED["jobs"] = dict(jobs)
+    ctx = multiprocessing.get_context("fork")
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    pending = PendingFigures(names, pool, [])
+    try:
+        for k in sorted(jobs, key=lambda k: -_DRAW_SECONDS.get(k, 0.0)):
+            pending._futures.append(pool.submit(_draw_forked, k, str(out / jobs[k][0])))
+    except BaseException:
+        pending.cancel()
+        raise
+    return pending
 
 
 def draw_figures(
@@ -365,25 +487,23 @@ def draw_figures(
     dict
         Figure key -> file name.
     """
-    for thread in threading.enumerate():
-        if thread.name == PRELOAD_THREAD:
-            thread.join()
-    n = min(len(figures), workers or os.cpu_count() or 1)
-    if n < 2 or not _forkable():
-        for name, draw in figures.values():
-            draw(data, out / name)
-        return {key: name for key, (name, _) in figures.items()}
-    preload_matplotlib()  # imported once here, inherited by the workers
-    _FORKED.update(figures=figures, data=data)
-    try:
-        ctx = multiprocessing.get_context("fork")
-        with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-            futures = [
-                pool.submit(_draw_forked, k, str(out / figures[k][0]))
-                for k in sorted(figures, key=lambda k: -_DRAW_SECONDS.get(k, 0.0))
-            ]
-            for fut in futures:
-                fut.result()
-    finally:
-        _FORKED.clear()
-    return {key: name for key, (name, _) in figures.items()}
+    jobs = {key: (name, draw, data) for key, (name, draw) in figures.items()}
+    return start_figures(jobs, out, workers=workers).wait()
+
+
+def report_figures(runs: StudySummary, sweep: Sweep | None, out: Path) -> PendingFigures:
+    """Start drawing Figs. 8-13 of ``runs`` and, given a sweep, Figs. 14-15, in one pool.
+
+    Parameters
+    ----------
+    runs : StudySummary
+        The study's runs.
+    sweep : sequence of (float, StudyResult), optional
+        Remnant ratio and study, ascending ratio.
+    out : Path
+        Report directory.
+    """
+    jobs: dict[str, FigureJob] = {k: (n, f, runs) for k, (n, f) in STUDY_FIGURES.items()}
+    if sweep:
+        jobs.update({k: (n, f, sweep) for k, (n, f) in SWEEP_FIGURES.items()})
+    return start_figures(jobs, out)

@@ -19,7 +19,7 @@ import numpy as np
 
 from identification.jsonio import dumps
 from mlid.report import readings
-from mlid.report.figures import study_figures, sweep_figures
+from mlid.report.figures import report_figures
 from mlid.report.folder import MANIFEST, file_digests, staged_report
 from mlid.report.measures import (
     Sweep,
@@ -80,19 +80,23 @@ def write_report(
     t0 = time.perf_counter()
     runs = result.runs
     with staged_report(out) as stage:
-        rows = parameter_table(runs)
-        (stage / "table3.csv").write_text(csv_text(rows))
-        (stage / "table3.md").write_text("\n".join(table3_markdown(rows)) + "\n")
-        tests = {"parameters": parameter_tests(runs), "statistics": statistic_tests(runs)}
-        anova = tests["parameters"] + tests["statistics"]
-        (stage / "anova.csv").write_text(csv_text(anova))
-        files = study_figures(runs, stage)
-        if sweep:
-            files.update(sweep_figures(sweep, stage))
-        agreement = std_agreement(runs)
-        beyond = paper_ratio_notes(rows)
-        differences = readings.paper_differences(result, rows)
-        reading = _figure_readings(result, agreement, tests, sweep)
+        # The figures are drawn in forked workers while this process writes the tables.
+        figures = report_figures(runs, sweep, stage)
+        try:
+            rows = parameter_table(runs)
+            (stage / "table3.csv").write_text(csv_text(rows))
+            (stage / "table3.md").write_text("\n".join(table3_markdown(rows)) + "\n")
+            tests = {"parameters": parameter_tests(runs), "statistics": statistic_tests(runs)}
+            anova = tests["parameters"] + tests["statistics"]
+            (stage / "anova.csv").write_text(csv_text(anova))
+            agreement = std_agreement(runs)
+            beyond = paper_ratio_notes(rows)
+            differences = readings.paper_differences(result, rows)
+            reading = _figure_readings(result, agreement, tests, sweep)
+        except BaseException:
+            figures.cancel()
+            raise
+        files = figures.wait()
         text = _report_text(result, rows, beyond, differences, reading, files)
         (stage / "report.md").write_text(text + _times_text(result))
         wall = {"chunks_and_setup": result.wall_seconds, "report": time.perf_counter() - t0}
@@ -185,19 +189,14 @@ def _orders(result: StudyResult) -> dict[str, int]:
 
 
 def _versions() -> dict[str, str]:
-    import control
-    import gymnasium
-    import matplotlib
-    import scipy
+    """The versions of Python and of the packages the numbers depend on, as installed.
 
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "control": control.__version__,
-        "gymnasium": gymnasium.__version__,
-        "matplotlib": matplotlib.__version__,
-    }
+    From the packages' metadata: no import (``control`` alone took 0.25 s of a report).
+    """
+    from importlib.metadata import version
+
+    packages = ("numpy", "scipy", "control", "gymnasium", "matplotlib")
+    return {"python": platform.python_version(), **{p: version(p) for p in packages}}
 
 
 def _summary(

@@ -18,6 +18,7 @@ from identification.frf import FrequencyResponseEstimate
 from identification.pilot_model import FIT_PARAMETER_NAMES, PilotModelParameters
 from mlid.report import ReportError, read_report, readings, write_report
 from mlid.report import writer as report_writer
+from mlid.report.figures import PendingFigures
 from mlid.report.folder import MARKER
 from mlid.report.tables import parameter_table, statistic_tests, true_loop_properties
 from mlid.study import (
@@ -347,12 +348,12 @@ def test_write_report_on_constructed_runs(tmp_path: Path) -> None:
 # ---------------------------------------------------------------- the report folder
 # The figures are replaced by one small file (drawing them takes seconds and is tested
 # above): these tests are about which files the folder holds when.
-def _one_figure(runs: StudySummary, out: Path) -> dict[str, str]:
+def _one_figure(runs: StudySummary, sweep: object, out: Path) -> PendingFigures:
     (out / "fig08_bode_one_run.png").write_bytes(b"figure")
-    return {"fig8": "fig08_bode_one_run.png"}
+    return PendingFigures({"fig8": "fig08_bode_one_run.png"}, None, [])
 
 
-def _disk_full(runs: StudySummary, out: Path) -> dict[str, str]:
+def _disk_full(runs: StudySummary, sweep: object, out: Path) -> PendingFigures:
     (out / "fig08_bode_one_run.png").write_bytes(b"")  # what a full disk leaves
     raise OSError(errno.ENOSPC, "No space left on device")
 
@@ -362,10 +363,10 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 def test_report_interrupted_while_written_leaves_the_previous_one(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    monkeypatch.setattr(report_writer, "report_figures", _one_figure)
     write_report(_result(ARX_BETTER), tmp_path)
     before = _files(tmp_path)
-    monkeypatch.setattr(report_writer, "study_figures", _disk_full)
+    monkeypatch.setattr(report_writer, "report_figures", _disk_full)
     with pytest.raises(OSError, match="No space left"):
         write_report(_result(FC_BETTER), tmp_path)
     assert _files(tmp_path) == before  # the staged files are gone, the old report untouched
@@ -373,7 +374,7 @@ def test_report_interrupted_while_written_leaves_the_previous_one(tmp_path, monk
 
 
 def test_first_report_interrupted_leaves_no_report(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(report_writer, "study_figures", _disk_full)
+    monkeypatch.setattr(report_writer, "report_figures", _disk_full)
     with pytest.raises(OSError, match="No space left"):
         write_report(_result(ARX_BETTER), tmp_path)
     assert _files(tmp_path) == {}  # no table3.csv without report.md, no 0-byte png
@@ -386,7 +387,7 @@ def test_report_interrupted_while_published_says_incomplete(tmp_path, monkeypatc
 
     from mlid.report import folder
 
-    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    monkeypatch.setattr(report_writer, "report_figures", _one_figure)
     renames, replace = [], os.replace
 
     def stop_after_two(src, dst) -> None:  # the marker, then one report file
@@ -403,14 +404,14 @@ def test_report_interrupted_while_published_says_incomplete(tmp_path, monkeypatc
         read_report(tmp_path)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
     monkeypatch.undo()
-    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    monkeypatch.setattr(report_writer, "report_figures", _one_figure)
     write_report(_result(ARX_BETTER), tmp_path)  # the next run finishes it
     assert not (tmp_path / MARKER).exists()
     read_report(tmp_path)
 
 
 def test_leftovers_of_a_killed_writer_are_removed(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    monkeypatch.setattr(report_writer, "report_figures", _one_figure)
     dead = subprocess.Popen([sys.executable, "-c", ""])
     dead.wait()  # a pid no process has now
     staging = tmp_path / f".report.{dead.pid}-0123abcd.part"
@@ -423,7 +424,7 @@ def test_leftovers_of_a_killed_writer_are_removed(tmp_path, monkeypatch) -> None
 
 
 def test_read_report_finds_a_changed_file(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(report_writer, "study_figures", _one_figure)
+    monkeypatch.setattr(report_writer, "report_figures", _one_figure)
     write_report(_result(ARX_BETTER), tmp_path)
     with open(tmp_path / "table3.csv", "a") as fh:
         fh.write("edited\n")
@@ -432,3 +433,19 @@ def test_read_report_finds_a_changed_file(tmp_path, monkeypatch) -> None:
     (tmp_path / "table3.csv").unlink()
     with pytest.raises(ReportError, match=r"lacks table3\.csv, listed in"):
         read_report(tmp_path)
+
+
+def test_a_figure_that_fails_to_draw_fails_its_report(tmp_path: Path) -> None:
+    # In a forked worker or in turn: the drawing's error reaches the caller, no pool is left.
+    from mlid.report import figures
+
+    def ok(data: object, path: Path) -> None:
+        path.write_bytes(b"figure")
+
+    def full(data: object, path: Path) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    jobs = {"a": ("a.png", ok, None), "b": ("b.png", full, None)}
+    with pytest.raises(OSError, match="No space left"):
+        figures.start_figures(jobs, tmp_path, workers=2).wait()
+    assert not figures._FORKED
