@@ -16,7 +16,26 @@ start included), and through the cluster again with one worker killed (SIGKILL) 
 chunk is stored; prints the wall times side by side and whether the three ``table3.csv``
 files are byte-identical.
 
-Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3] [--dask-runs 2000]``
+*report* (``--report-repeats K``, default 3): the study's report written again ``K`` times
+into the same folder (the figures drawn, the tables computed); prints each wall time and
+the least (the one least disturbed by other work on the machine).
+
+*stream* (``--stream-runs N``, default 0: skipped): a study of ``N`` runs (e.g. 100,000)
+and its report in a fresh directory; prints the wall time, the report's, and the peak
+memory of the process tree (the chunks' runs are accumulated chunk by chunk, so the peak
+is that of a few chunks whatever ``N``).
+
+*sweep* (``--sweep-runs N``, default 0: skipped; ``--sweep-points R1,R2,...``): the remnant
+sweep's points, each of ``N`` runs, one after another (one pool per point, as
+``mlid reproduce`` ran them before) and together (:func:`mlid.study.run_studies`: every
+point's chunks on one pool at once); prints both wall times and whether every point's
+summary is the same bit for bit.
+
+``--runs 0`` skips the study (and the report's repeats), ``--baseline-runs 0`` and
+``--dask-runs 0`` theirs.
+
+Run: ``python benchmarks/bench_reproduce.py [--runs 10000] [--baseline-runs 3] [--dask-runs 2000]
+[--report-repeats 3] [--stream-runs 100000] [--sweep-runs 2000 --sweep-points 0.05,0.2,0.4]``
 """
 
 from __future__ import annotations
@@ -80,7 +99,9 @@ class TreeMemory:
         self.peak = int(out.strip() or 0)
 
 
-def study(runs: int) -> tuple[float, dict]:
+def study(runs: int, report_repeats: int = 0) -> tuple[float, dict, list[float]]:
+    """Wall time and summary of a study of ``runs`` runs and its report; the report's wall
+    times when written ``report_repeats`` times more."""
     from mlid.report import write_report
     from mlid.study import StudySettings, run_study
 
@@ -89,7 +110,48 @@ def study(runs: int) -> tuple[float, dict]:
         result = run_study(StudySettings(runs=runs), tmp, progress=False)
         summary = write_report(result, tmp, started=t0)
         wall = time.perf_counter() - t0
-    return wall, summary
+        again = [write_report(result, tmp)["wall_seconds"]["report"] for _ in range(report_repeats)]
+    return wall, summary, again
+
+
+def stream(runs: int) -> None:
+    """A study of ``runs`` runs and its report: wall time and the process tree's peak memory."""
+    with TreeMemory() as mem:
+        wall, summary, _ = study(runs)
+    print(f"study of {runs} runs streamed through its chunks: {wall:.1f} s wall")
+    print(f"  report (wall): {summary['wall_seconds']['report']:.2f} s")
+    print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB (target <= 4 GiB)")
+    print(f"  Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+
+
+def sweep(runs: int, points: list[float]) -> None:
+    """The sweep's points one after another (a pool each) and together (one pool)."""
+    from mlid.study import StudySettings, choose_arx_orders, run_studies, run_study
+
+    orders = choose_arx_orders(StudySettings(runs=runs))
+    settings = [
+        StudySettings(
+            runs=runs, remnant_ratio=r, remnant_definition="contribution", arx_orders=orders
+        )
+        for r in points
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        alone = [run_study(s, f"{tmp}/alone/{s.remnant_ratio:g}", progress=False) for s in settings]
+        t1 = time.perf_counter()
+        together = run_studies(
+            [(s, f"{tmp}/together/{s.remnant_ratio:g}") for s in settings], progress=False
+        )
+        t2 = time.perf_counter()
+    same = all(
+        {k: np.asarray(v).tobytes() for k, v in a.runs.to_arrays().items()}
+        == {k: np.asarray(v).tobytes() for k, v in b.runs.to_arrays().items()}
+        for a, b in zip(alone, together, strict=True)
+    )
+    print(f"sweep of {len(points)} points x {runs} runs ({points}), ARX orders {orders}:")
+    print(f"  one after another: {t1 - t0:6.1f} s wall")
+    print(f"  together:          {t2 - t1:6.1f} s wall")
+    print(f"  every point's summary the same bit for bit: {same}")
 
 
 def dask_against_pool(runs: int) -> None:
@@ -198,16 +260,29 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=10_000)
     parser.add_argument("--baseline-runs", type=int, default=3)
     parser.add_argument("--dask-runs", type=int, default=2000)
+    parser.add_argument("--report-repeats", type=int, default=3)
+    parser.add_argument("--stream-runs", type=int, default=0)
+    parser.add_argument("--sweep-runs", type=int, default=0)
+    parser.add_argument("--sweep-points", default="0.05,0.2,0.4")
     args = parser.parse_args()
-    with TreeMemory() as mem:
-        wall, summary = study(args.runs)
-    print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 12 s)")
-    for k, v in summary["stage_seconds"].items():
-        print(f"  {k:45s} {v:8.2f} s")
-    print(f"  {'report (wall)':45s} {summary['wall_seconds']['report']:8.2f} s (target <= 1.5 s)")
-    print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB (target <= 2 GiB)")
-    print(f"Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
-    if args.baseline_runs > 0:
+    if args.runs > 0:
+        with TreeMemory() as mem:
+            wall, summary, again = study(args.runs, args.report_repeats)
+        print(f"study of {args.runs} runs: {wall:.1f} s wall (target <= 12 s)")
+        for k, v in summary["stage_seconds"].items():
+            print(f"  {k:45s} {v:8.2f} s")
+        report = summary["wall_seconds"]["report"]
+        print(f"  {'report (wall)':45s} {report:8.2f} s (target <= 1.5 s)")
+        if again:
+            listed = ", ".join(f"{w:.2f}" for w in again)
+            print(f"  {'report written again (wall)':45s} {listed} s, least {min(again):.2f} s")
+        print(f"  peak memory (process tree, sampled): {mem.peak / 2**30:.2f} GiB")
+        print(f"Table 3 direction (ARX < FC for all 7): {summary['table3_direction_holds']}")
+    if args.stream_runs > 0:
+        stream(args.stream_runs)
+    if args.sweep_runs > 0:
+        sweep(args.sweep_runs, [float(v) for v in args.sweep_points.split(",")])
+    if args.baseline_runs > 0 and args.runs > 0:
         per_run = baseline(args.baseline_runs)
         print(f"baseline per-run pipeline: {per_run:.2f} s/run -> {per_run * args.runs:.0f} s")
         print(f"speed-up: {per_run * args.runs / wall:.1f}x")
