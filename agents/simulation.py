@@ -50,6 +50,7 @@ from identification.episode import SIGNALS, Episode
 from identification.errors import InputError
 from identification.multisine import Multisine
 from identification.pilot_model import PilotModelParameters
+from mlid_env.roll_tracking import check_action
 from mlid_env.task import TrackingTask
 from mlid_env.vector import RollTrackingVectorEnv
 
@@ -104,15 +105,15 @@ def _fly(
     if reset is not None:
         reset()
     n0, nm = task.run_in_steps, task.measurement_steps
-    # One contiguous row per step; episodes get (runs, samples) views of these (transposes,
-    # no copy). Fresh memory is costly, so nothing else of this size is allocated.
+    # One row per step; episodes get (runs, samples) views (no copy: fresh memory is costly).
     rows = {name: np.empty((nm, runs)) for name in names}
-    for _ in range(n0):
-        obs, *_ = env.step(policy(obs))
-    for j in range(nm):
-        obs, _, _, _, info = env.step(policy(obs))
-        for name in names:
-            rows[name][j] = info[name]
+    where = {name: SIGNALS.index(name) for name in names}
+    # env.advance: step()'s dynamics to the bit, without its rewards and info dicts.
+    for j in range(-n0, nm):
+        obs, signals = env.advance(check_action(policy(obs), (runs, 1)))
+        if j >= 0:
+            for name, i in where.items():
+                rows[name][j] = signals[i]
     return rows
 
 

@@ -224,12 +224,14 @@ def as_signal(
         )
     if arr.shape[-1] < min_samples:
         raise error(f"signal {name!r} needs at least {min_samples} samples; got {arr.shape[-1]}")
-    if not np.isfinite(arr).all():
+    # One pass each for the largest and smallest value, no temporaries: NaN and infinity
+    # show in them (a study checks millions of samples per chunk).
+    peak = max(float(arr.max()), -float(arr.min()))
+    if not np.isfinite(peak):
         bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
         raise error(
             f"signal {name!r} contains {bad} NaN or infinite values; expected finite samples"
         )
-    peak = float(np.max(np.abs(arr)))
     if peak > MAX_MAGNITUDE:
         raise error(
             f"signal {name!r} has values up to {peak:.3g} in magnitude; expected below "
@@ -270,10 +272,12 @@ def check_not_constant(
     error : type of Exception
         The exception raised.
     """
-    scale = np.max(np.abs(arr), axis=-1)
-    flat = np.ptp(arr, axis=-1) <= rtol * np.maximum(scale, 1e-300)
+    hi, lo = np.max(arr, axis=-1), np.min(arr, axis=-1)
     if rtol == 0.0:
-        flat = np.ptp(arr, axis=-1) == 0
+        flat = hi == lo
+    else:
+        scale = np.maximum(np.maximum(hi, -lo), 1e-300)
+        flat = hi - lo <= rtol * scale
     if np.any(flat):
         where = "" if arr.ndim == 1 else f" in run(s) {np.flatnonzero(flat)[:5].tolist()}"
         raise error(f"signal {name!r} is constant{where}; expected a recorded, varying signal")

@@ -216,7 +216,58 @@ class RollTrackingVectorEnv(VectorEnv):
             obs = self._obs(*self._forcing(0))
             info = {"autoreset": np.ones(b, dtype=bool)}
             return obs, np.zeros(b), np.zeros(b, dtype=bool), np.zeros(b, dtype=bool), info
-        u = np.maximum(a[:, 0], -1.0)  # clip to the Box (np.clip costs 3x more per call)
+        k = self._k
+        obs, (ft, fd, e, u, x) = self.advance(a)
+        shape = (b,)
+        info = {
+            "t": np.full(shape, k * task.dt),
+            "ft": np.full(shape, ft),
+            "fd": np.full(shape, fd),
+            "e": e,
+            "x": x,
+            "u": u,
+            "in_measurement": np.full(shape, k >= task.run_in_steps),
+        }
+        e_next = obs[:, 0]
+        reward = e_next * e_next
+        if task.control_weight:
+            reward += task.control_weight * u * u
+        np.negative(reward, out=reward)
+        self._done = self._k >= task.total_steps
+        return obs, reward, np.zeros(b, dtype=bool), np.full(shape, self._done), info
+
+    def advance(self, actions: NDArray[np.float64]) -> tuple[NDArray[np.float64], tuple]:
+        """One sample of the loop's dynamics, without Gymnasium's bookkeeping.
+
+        What :meth:`step` does to the state, to the bit, for a caller that flies many steps
+        and needs only the signals (:func:`agents.simulation.record`): no checks of the
+        action, no rewards, no ``info`` dict, no autoreset. :meth:`step` calls it.
+
+        Parameters
+        ----------
+        actions : ndarray of float, shape (num_envs, 1)
+            Normalised controls ``a`` [-], already checked (finite floats); clipped to
+            [-1, 1], ``u = max_control * a``.
+
+        Returns
+        -------
+        observations : ndarray, shape (num_envs, n_obs)
+            At the next sample.
+        signals : tuple
+            ``(ft, fd, e, u, x)`` at this sample (the order of
+            :data:`identification.episode.SIGNALS`): the forcing functions (floats with
+            shared phases, else ``(num_envs,)``) and error [rad], control [control unit] and
+            roll angle [rad], as ``info`` has them.
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`reset` or beyond the episode's last sample.
+        """
+        task = self._episode_task
+        if self._k < 0 or self._k >= task.total_steps:
+            raise RuntimeError("advance() needs a reset env inside its episode; call reset()")
+        u = np.maximum(actions[:, 0], -1.0)  # clip to the Box (np.clip costs 3x more per call)
         np.minimum(u, 1.0, out=u)
         u *= task.max_control
         k = self._k
@@ -229,24 +280,7 @@ class RollTrackingVectorEnv(VectorEnv):
             self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
             self._felt = (felt[0], felt[1])
         self._k = k + 1
-        shape = (b,)
-        info = {
-            "t": np.full(shape, k * task.dt),
-            "ft": np.full(shape, ft),
-            "fd": np.full(shape, fd),
-            "e": e,
-            "x": x,
-            "u": u,
-            "in_measurement": np.full(shape, k >= task.run_in_steps),
-        }
-        obs = self._obs(*self._forcing(self._k))
-        e_next = obs[:, 0]
-        reward = e_next * e_next
-        if task.control_weight:
-            reward += task.control_weight * u * u
-        np.negative(reward, out=reward)
-        self._done = self._k >= task.total_steps
-        return obs, reward, np.zeros(b, dtype=bool), np.full(shape, self._done), info
+        return self._obs(*self._forcing(self._k)), (ft, fd, e, u, x)
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """One compensatory-display frame per run (``render_mode="rgb_array"``), else ``None``."""

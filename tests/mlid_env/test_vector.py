@@ -63,3 +63,35 @@ def test_vector_autoreset_next_step() -> None:
     assert_array_equal(obs, first)
     assert_array_equal(reward, 0.0)
     assert not truncated.any() and not terminated.any() and info["autoreset"].all()
+
+
+def test_advance_is_step_without_bookkeeping() -> None:
+    # advance() is what step() does to the state; a flight by advance() must equal one by
+    # step() bit for bit (record() flies by advance()), with per-run phases, the error rate
+    # and a washout, and it refuses to run before reset or past the episode.
+    from mlid_env.motion import Washout
+
+    task = TrackingTask(
+        motion_cues=True,
+        error_rate=True,
+        random_phases=True,
+        washout=Washout(order=2, break_omega=0.5),
+        motion_gain=0.5,
+        run_in=0.5,
+    )
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1.5, 1.5, size=(task.total_steps, 3, 1))  # beyond the Box too
+    by_step, by_advance = RollTrackingVectorEnv(3, task=task), RollTrackingVectorEnv(3, task=task)
+    assert_array_equal(by_step.reset(seed=2)[0], by_advance.reset(seed=2)[0])
+    for a in actions:
+        obs_s, *_, info = by_step.step(a)
+        obs_a, (ft, fd, e, u, x) = by_advance.advance(a)
+        assert_array_equal(obs_a, obs_s)
+        for name, value in (("ft", ft), ("fd", fd), ("e", e), ("u", u), ("x", x)):
+            assert_array_equal(np.broadcast_to(value, (3,)), info[name])
+    try:
+        by_advance.advance(actions[0])
+    except RuntimeError as exc:
+        assert "reset" in str(exc)
+    else:
+        raise AssertionError("advance() past the episode's end must raise")
