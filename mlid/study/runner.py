@@ -120,9 +120,10 @@ def run_study(
         For each unreadable chunk file, deleted and computed again, and for each chunk
         computed with failed runs (NaN rows; named with their reasons).
     """
-    return run_studies([(settings, out)], executor=executor, progress=progress, on_chunk=on_chunk)[
-        0
-    ]
+    (result,) = run_studies(
+        [(settings, out)], executor=executor, progress=progress, on_chunk=on_chunk
+    )
+    return result
 
 
 def run_studies(
