@@ -52,8 +52,11 @@ parameters (ratio of standard deviations 0.94-1.03 at 5 % noise) when the estima
 are what the bound assumes: independent over frequency, circular, with the given standard
 deviations. Estimates whose errors are correlated over frequency or biased (a parametric ARX
 estimate is both) spread more than the bound says; the paper itself only uses the CRLB "as
-an indication" (Appendix). ``"paper"`` reports the literal ``diag(M^-1)``;
-``crlb_residual_scaling=True`` multiplies the bound by the reduced chi-square. Without
+an indication" (Appendix); :func:`parameter_covariance` gives the fitted parameters'
+covariance for an estimate whose joint error covariance is known (for ARX,
+:func:`identification.pipeline.arx_frf_covariance`). ``"paper"`` reports the literal
+``diag(M^-1)``; ``crlb_residual_scaling=True`` multiplies the bound by the reduced chi-square.
+Without
 standard deviations the bound is always scaled by the residual variance ``chi^2 / (4 N_f - 7)``
 (the usual least-squares covariance).
 

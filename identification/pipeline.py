@@ -16,6 +16,9 @@ in, an :class:`Identification` out that records the recipe. Steps, each stated i
    (Eq. A3) and a flag ``"unstable"``: a run whose model is unstable gets NaN estimates, never
    a silent number.
 
+:func:`arx_frf_covariance` gives the ARX estimate's joint covariance over its frequencies and
+both responses (Eq. (18)'s sensitivity; Eqs. (16)-(17) are its diagonal).
+
 :func:`cross_validation_vaf` gives the VAF of every run's model on other runs (fit one trial,
 predict another of the same pilot).
 """
