@@ -56,9 +56,8 @@ an indication" (Appendix); :func:`parameter_covariance` gives the fitted paramet
 covariance for an estimate whose joint error covariance is known (for ARX,
 :func:`identification.pipeline.arx_frf_covariance`). ``"paper"`` reports the literal
 ``diag(M^-1)``; ``crlb_residual_scaling=True`` multiplies the bound by the reduced chi-square.
-Without
-standard deviations the bound is always scaled by the residual variance ``chi^2 / (4 N_f - 7)``
-(the usual least-squares covariance).
+Without standard deviations the bound is always scaled by the residual variance
+``chi^2 / (4 N_f - 7)`` (the usual least-squares covariance).
 
 Solvers
 -------
