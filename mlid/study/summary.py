@@ -245,7 +245,10 @@ class StudySummary:
         out: dict[str, Any] = {
             "omega": self.omega,
             "status": self.status,
-            "failures": np.asarray(sorted(self.failures.items()), dtype=object),
+            "failures/runs": np.asarray(sorted(self.failures), dtype=np.int64),
+            "failures/messages": np.asarray(
+                [self.failures[i] for i in sorted(self.failures)], dtype=str
+            ),
         }
         out.update(_fields("spectra", self.spectra))
         if self.first_run_arx is not None:

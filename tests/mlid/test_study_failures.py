@@ -157,6 +157,9 @@ def test_study_with_a_failed_run_counts_it(monkeypatch, tmp_path: Path) -> None:
     keep = ~result.runs.failed & ~fc.any_on_bound
     mae = np.mean(np.abs(fc.theta[keep, 0] - TRUE_THETA[0]))
     assert row["fc_mae"] == pytest.approx(mae, rel=1e-12)  # the same mean, summed alike
+    # The FRF moments of Figs. 9-10 count the 23 runs that went through.
+    assert {mo.n for m in result.runs.methods.values() for mo in m.moments.values()} == {23}
+    assert result.runs.failures.keys() == {failed}
     # The chunk file keeps the status: a resumed study reads the same runs.
     again = run()
     assert again.resumed_chunks == 2
