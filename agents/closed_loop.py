@@ -29,7 +29,6 @@ equation is ``1 + Hc (Hpe + effective Hpx) = 0``.
 
 from __future__ import annotations
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -57,6 +56,8 @@ class UnstableLoopError(InputError):
 def _pade(delay: float, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     if delay == 0:
         return np.array([1.0]), np.array([1.0])
+    import control  # here: importing python-control (and pyplot with it) takes ~0.6 s
+
     num, den = control.pade(delay, order)
     return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
 
