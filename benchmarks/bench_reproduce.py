@@ -28,8 +28,8 @@ is that of a few chunks whatever ``N``).
 *sweep* (``--sweep-runs N``, default 0: skipped; ``--sweep-points R1,R2,...``): the remnant
 sweep's points, each of ``N`` runs, one after another (one pool per point, as
 ``mlid reproduce`` ran them before) and together (:func:`mlid.study.run_studies`: every
-point's chunks on one pool at once); prints both wall times and whether every point's
-summary is the same bit for bit.
+point's chunks on one pool at once), twice each, alternated; prints the least wall time of
+each and whether every point's summary is the same bit for bit.
 
 ``--runs 0`` skips the study (and the report's repeats), ``--baseline-runs 0`` and
 ``--dask-runs 0`` theirs.
@@ -135,22 +135,26 @@ def sweep(runs: int, points: list[float]) -> None:
         )
         for r in points
     ]
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        alone = [run_study(s, f"{tmp}/alone/{s.remnant_ratio:g}", progress=False) for s in settings]
-        t1 = time.perf_counter()
-        together = run_studies(
-            [(s, f"{tmp}/together/{s.remnant_ratio:g}") for s in settings], progress=False
-        )
-        t2 = time.perf_counter()
+    walls: dict[str, list[float]] = {"one after another": [], "together": []}
+    for _ in range(2):  # alternated: the least of two is the one least disturbed
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            alone = [run_study(s, f"{tmp}/a/{s.remnant_ratio:g}", progress=False) for s in settings]
+            t1 = time.perf_counter()
+            together = run_studies(
+                [(s, f"{tmp}/t/{s.remnant_ratio:g}") for s in settings], progress=False
+            )
+            t2 = time.perf_counter()
+        walls["one after another"].append(t1 - t0)
+        walls["together"].append(t2 - t1)
     same = all(
         {k: np.asarray(v).tobytes() for k, v in a.runs.to_arrays().items()}
         == {k: np.asarray(v).tobytes() for k, v in b.runs.to_arrays().items()}
         for a, b in zip(alone, together, strict=True)
     )
     print(f"sweep of {len(points)} points x {runs} runs ({points}), ARX orders {orders}:")
-    print(f"  one after another: {t1 - t0:6.1f} s wall")
-    print(f"  together:          {t2 - t1:6.1f} s wall")
+    for label, w in walls.items():
+        print(f"  {label:18s} {min(w):6.1f} s wall (least of {', '.join(f'{x:.1f}' for x in w)})")
     print(f"  every point's summary the same bit for bit: {same}")
 
 
