@@ -10,12 +10,14 @@ tables and readings while they draw. Where forking is unsafe or unavailable (no 
 start method, one core, or threads other than tqdm's monitor alive in this process, e.g. a
 Dask client's) they are drawn in turn. The axes sit at fixed margins (no ``tight_layout``,
 no ``bbox_inches="tight"``: each lays every text out once more, measured as a third to a
-half of a figure's time).
+half of a figure's time), titles placed rather than searched for, and log axes' minor
+ticks at 2 and 5 of each decade only.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import gc
 import multiprocessing
 import os
 import threading
@@ -101,7 +103,27 @@ def _figure(figsize: tuple[float, float], *, wspace: float = 0.2, hspace: float 
     return fig
 
 
+def _title(ax: Any, text: str, **kwargs: Any) -> None:
+    """``ax``'s title at the top of its axes: placed, not searched for.
+
+    Given its height, matplotlib does not look for the tick labels above the axes at every
+    draw (these figures have none there); that search was a fifth of Fig. 13's time.
+    """
+    ax.set_title(text, y=1.0, **kwargs)
+
+
 def _save(fig: Any, path: Path) -> None:
+    """``fig`` as a PNG at ``path`` (atomically); minor ticks of log axes at 2 and 5 only.
+
+    Matplotlib's default marks every integer multiple of each decade: about three quarters
+    of the tick objects of these log figures, each laid out at every draw.
+    """
+    from matplotlib.ticker import LogLocator
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "log":
+                axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
 
@@ -130,6 +152,9 @@ def _fig8_bode_one_run(runs: StudySummary, path: Path) -> None:
         title="Fig. 8: one run identified by FC (bars: Eqs. 5, 7, 11) and ARX "
         "(band: Eqs. 16, 17), +-1 standard deviation",
     )
+    for ax in fig.axes:  # the same titles, placed (see _title)
+        if ax.get_title():
+            _title(ax, ax.get_title())
     _save(fig, path)
 
 
@@ -144,7 +169,7 @@ def _fig9_std(runs: StudySummary, path: Path) -> None:
                 runs.omega, analytic, "-", color=_COLOR[m], label=f"{label} analytic (mean)"
             )
             ax[col].loglog(runs.omega, sample, "o", ms=4, color=_COLOR[m], label=f"{label} sample")
-        ax[col].set_title(f"std |{resp}|")
+        _title(ax[col], f"std |{resp}|")
         ax[col].set_xlabel("omega [rad/s]")
     ax[0].legend(fontsize=8)
     fig.suptitle(f"Fig. 9: analytic vs sample standard deviation ({runs.n_runs} runs)")
@@ -160,7 +185,7 @@ def _fig10_bias(runs: StudySummary, path: Path) -> None:
             bias, half = bias_and_interval(runs, m, resp)
             ax[row, col].semilogx(runs.omega, bias, "o-", ms=3, label="mean bias of |H|")
             ax[row, col].fill_between(runs.omega, -half, half, alpha=0.2, label="99 % interval")
-            ax[row, col].set_title(f"{label} {resp}")
+            _title(ax[row, col], f"{label} {resp}")
     ax[0, 0].legend(fontsize=8)
     for a in ax[-1]:
         a.set_xlabel("omega [rad/s]")
@@ -185,7 +210,7 @@ def _fig11_fit_bode(runs: StudySummary, path: Path) -> None:
             phase = np.degrees(np.unwrap(np.angle(h)))
             ax[1, col].semilogx(DENSE_OMEGA, phase, style, color=color, lw=lw)
     for col, resp in enumerate(RESPONSES):
-        ax[0, col].set_title(resp)
+        _title(ax[0, col], resp)
         ax[1, col].set_xlabel("omega [rad/s]")
     ax[0, 0].legend(fontsize=8)
     fig.suptitle("Fig. 11: pilot-model fits")
@@ -202,7 +227,7 @@ def _fig12_parameters(runs: StudySummary, path: Path) -> None:
         axs[j].axhline(TRUE_THETA[j], color="k", lw=0.8, ls="--")
         axs[j].set_xticks(range(len(METHOD_LABELS)), list(METHOD_LABELS.values()))
         axs[j].set_xlim(-0.6, len(METHOD_LABELS) - 0.4)
-        axs[j].set_title(name)
+        _title(axs[j], name)
     fig.suptitle("Fig. 12: parameter means and 95 % intervals (dashed: true)")
     _save(fig, path)
 
@@ -222,7 +247,7 @@ def _fig13_statistics(runs: StudySummary, path: Path) -> None:
                 _mean_and_interval(a, len(ticks), v, _COLOR[m])
                 ticks.append(f"{label}\n{tag}")
         a.set_xticks(range(len(ticks)), ticks, fontsize=7)
-        a.set_title(stat.label.format(resp=resp), fontsize=9)
+        _title(a, stat.label.format(resp=resp), fontsize=9)
     fig.suptitle("Fig. 13: statistics, means and 95 % intervals (id: identification, fit: model)")
     _save(fig, path)
 
@@ -272,8 +297,8 @@ def _fig14_coherence(sweep: Sweep, path: Path) -> None:
             w = res.runs.omega[on[key]]
             label = f"r={r}" if col == 0 else None
             ax[col].semilogx(w, coh[key][on[key]], "o-", ms=3, color=color, label=label)
-    ax[0].set_title("a) coherence fd -> u")
-    ax[1].set_title("b) coherence ft -> u")
+    _title(ax[0], "a) coherence fd -> u")
+    _title(ax[1], "b) coherence ft -> u")
     for a in ax:
         a.set_xlabel("omega [rad/s]")
     ax[0].legend(fontsize=7)
@@ -290,7 +315,7 @@ def _fig15_statistics_vs_remnant(sweep: Sweep, path: Path) -> None:
         for m, label in METHOD_LABELS.items():
             means = [np.nanmean(stat.of(res.runs.methods[m].identified[resp])) for _, res in sweep]
             a.semilogy(rs, means, "o-", color=_COLOR[m], label=label)
-        a.set_title(stat.label.format(resp=resp))
+        _title(a, stat.label.format(resp=resp))
         a.set_xlabel("remnant power ratio")
     axs[0, 0].legend(fontsize=8)
     fig.suptitle("Fig. 15: statistics vs remnant power ratio (means over runs)")
@@ -327,14 +352,14 @@ def sweep_figures(sweep: Sweep, out: Path) -> dict[str, str]:
 #: fixed margins): the workers take the longest first, so that no long figure is left for
 #: the end.
 _DRAW_SECONDS = {
-    "fig8": 0.58,
-    "fig13": 0.55,
-    "fig11": 0.54,
-    "fig15": 0.5,
-    "fig10": 0.36,
-    "fig12": 0.33,
-    "fig14": 0.27,
-    "fig9": 0.25,
+    "fig13": 0.45,
+    "fig15": 0.35,
+    "fig8": 0.32,
+    "fig11": 0.30,
+    "fig12": 0.27,
+    "fig10": 0.25,
+    "fig9": 0.16,
+    "fig14": 0.15,
 }
 
 #: What the forked figure workers draw from (set only while a pool is open).
@@ -385,6 +410,9 @@ def _forkable() -> bool:
 
 
 def _draw_forked(key: str, path: str) -> None:
+    # A worker draws a few figures and exits: no cyclic garbage collection, whose full passes
+    # would walk every object inherited from the parent (and copy the pages they are on).
+    gc.disable()
     _, draw, data = _FORKED["jobs"][key]
     draw(data, Path(path))
 
@@ -452,12 +480,17 @@ def start_figures(
     ctx = multiprocessing.get_context("fork")
     pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
     pending = PendingFigures(names, pool, [])
+    # The workers are forked at the first submit with this process's objects frozen: their
+    # collector leaves the inherited objects alone.
+    gc.freeze()
     try:
         for k in sorted(jobs, key=lambda k: -_DRAW_SECONDS.get(k, 0.0)):
             pending._futures.append(pool.submit(_draw_forked, k, str(out / jobs[k][0])))
     except BaseException:
         pending.cancel()
         raise
+    finally:
+        gc.unfreeze()
     return pending
 
 
