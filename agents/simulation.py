@@ -592,7 +592,7 @@ def simulate_pilot_model(runs: int = 1, *, progress: bool = False, **options: An
 
 
 def _check_bounds(u: NDArray[np.float64], max_control: float) -> None:
-    peak = float(np.max(np.abs(u)))
+    peak = max(float(u.max()), -float(u.min()))  # no |u| temporary
     if peak > max_control:
         raise ValueError(
             f"the control reached |u| = {peak:.3g} beyond max_control = {max_control}: the action "
