@@ -61,7 +61,8 @@ Seed paper, Sec. III, Eqs. (1)-(3), (5), (7), (10).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -80,11 +81,13 @@ if TYPE_CHECKING:
     from identification.episode import Episode
     from identification.fourier import FourierCoefficients
     from identification.frf import FrequencyResponseEstimate
+    from identification.input_lines import InputFrequencies
 
 __all__ = [
     "fc_estimate_covariance",
     "fc_frf_covariance",
     "interpolation_jacobian",
+    "neighbour_noise_covariance",
 ]
 
 
@@ -151,32 +154,54 @@ def _one_run(values: NDArray, run: int | None, name: str) -> NDArray:
 def _row_jacobians(
     own: dict[str, NDArray],
     other: dict[str, NDArray],
-    h: NDArray[np.complex128],
     f: NDArray[np.complex128],
     src: NDArray[np.bool_],
     dst: NDArray[np.bool_],
     omega: NDArray[np.float64],
     interpolation: Interpolation,
 ) -> tuple[NDArray, NDArray, NDArray]:
-    """``r_a`` and the two parts of ``r_b`` (module notes) of the rows at ``dst``.
+    """The residuals ``r_a``, ``r_b`` (module notes) of the rows at ``dst`` per unit noise.
 
-    ``own`` holds the ``dst`` rows (``u, e, x`` over ``F``), ``other`` the ``src`` rows; the
-    returned ``ra`` (nd,) multiplies ``nu`` at the own bin, ``rb_a``, ``rb_b`` (nd, nf) the
-    ``nu`` and ``conj(nu)`` of every bin (zero outside ``src``).
+    The noise of a bin is ``(dU, dX)`` (and ``dE = -dX``). ``own`` holds the ``dst`` rows
+    (``u, e, x`` over ``F``) and their estimates, ``other`` the ``src`` rows. Returns
+    ``ra`` (nd, 2): ``r_a`` per ``dU``, ``dX`` of the own bin; ``rb_a``, ``rb_b``
+    (2, nd, nf): ``r_b`` per ``dU``, ``dX`` and per their conjugates at every bin (zero
+    outside ``src``).
     """
     hpe, hpx = own["Hpe"], own["Hpx"]
     coef = {"u": np.ones_like(hpe), "e": -hpe, "x": hpx}  # r = du - Hpe de + Hpx dx
-    gain = {"u": np.ones_like(h), "e": -h, "x": h}  # (dU, dE, dX) = nu (1, -Hc, Hc)
-    ra = sum(coef[s] * gain[s][dst] for s in "uex") / f[dst]
+    ra = np.stack([1.0 / f[dst], (hpe + hpx) / f[dst]], axis=-1)
     nd, nf = int(dst.sum()), omega.size
-    rb_a = np.zeros((nd, nf), dtype=complex)
-    rb_b = np.zeros((nd, nf), dtype=complex)
-    for s in "uex":
+    rb_a = np.zeros((2, nd, nf), dtype=complex)
+    rb_b = np.zeros((2, nd, nf), dtype=complex)
+    for s, comp, sign in (("u", 0, 1.0), ("e", 1, -1.0), ("x", 1, 1.0)):
         a, b = interpolation_jacobian(omega[src], other[s], omega[dst], interpolation)
-        dv = gain[s][src] / f[src]  # delta v_i = nu_i dv_i
-        rb_a[:, src] += coef[s][:, None] * a * dv[None, :]
-        rb_b[:, src] += coef[s][:, None] * b * np.conj(dv)[None, :]
+        # delta v_i = sign d(comp)_i / F_i: dU for u, -dX for e, dX for x.
+        rb_a[comp][:, src] += sign * coef[s][:, None] * a / f[src][None, :]
+        rb_b[comp][:, src] += sign * coef[s][:, None] * b / np.conj(f[src])[None, :]
     return ra, rb_a, rb_b
+
+
+def _loop_noise(s_un: NDArray[np.float64], h: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """``E[z z^H]`` of ``z = (dU, dX) = nu (1, Hc)`` with ``E|nu|^2 = S_UN^2``, (nf, 2, 2)."""
+    g = np.stack([np.ones_like(h), h], axis=-1)
+    return s_un[:, None, None] * g[:, :, None] * np.conj(g)[:, None, :]
+
+
+def _real_noise(sigma: NDArray[np.complex128]) -> NDArray[np.float64]:
+    """Covariance of ``[Re dU, Re dX, Im dU, Im dX]`` of all bins (blocks of nf) from
+    circular ``E[z z^H] = sigma`` (nf, 2, 2): ``[[Re S, -Im S], [Im S, Re S]] / 2``."""
+    nf = sigma.shape[0]
+    q = np.zeros((4 * nf, 4 * nf))
+    idx = np.arange(nf)
+    for a in range(2):
+        for b in range(2):
+            re, im = sigma[:, a, b].real / 2, sigma[:, a, b].imag / 2
+            q[a * nf + idx, b * nf + idx] = re
+            q[(2 + a) * nf + idx, (2 + b) * nf + idx] = re
+            q[a * nf + idx, (2 + b) * nf + idx] = -im
+            q[(2 + a) * nf + idx, b * nf + idx] = im
+    return q
 
 
 def fc_frf_covariance(
@@ -187,6 +212,7 @@ def fc_frf_covariance(
     interpolation: Interpolation = DEFAULT_INTERPOLATION,
     Kc: float = KC_DEFAULT,
     hc: ArrayLike | None = None,
+    noise_covariance: ArrayLike | None = None,
     run: int | None = None,
 ) -> NDArray[np.float64]:
     r"""Joint covariance of the FC estimate (Eqs. 2, 3) from the remnant in its coefficients.
@@ -207,6 +233,10 @@ def fc_frf_covariance(
         Gain of ``Hc = Kc / s^2`` [rad/s^2 per control unit].
     hc : array_like of complex, optional
         The controlled element's FRF at the input frequencies for another plant.
+    noise_covariance : array_like of complex, shape (nf, 2, 2), optional
+        ``E[z z^H]`` of the noise ``z = (dU, dX)`` of every input bin (``dE = -dX``), e.g.
+        :func:`neighbour_noise_covariance` of the run; by default the loop's
+        ``S_UN^2 (1, Hc) (1, Hc)^H`` (module notes).
     run : int, optional
         The run, where the coefficients have a runs axis.
 
@@ -232,13 +262,22 @@ def fc_frf_covariance(
     h = hc_frf(omega, Kc) if hc is None else np.asarray(hc, dtype=complex)
     if h.shape != (nf,):
         raise FourierIdentificationError(f"hc must have shape ({nf},); got {h.shape}")
+    if noise_covariance is None:
+        s_un = np.asarray(_one_run(c.u_neighbour_power, run, "u_neighbour_power"), dtype=float)
+        sigma = _loop_noise(s_un, h)
+    else:
+        sigma = np.asarray(noise_covariance, dtype=complex)
+        if sigma.shape != (nf, 2, 2):
+            raise FourierIdentificationError(
+                f"noise_covariance must have shape ({nf}, 2, 2); got {sigma.shape}"
+            )
     f = np.empty(nf, dtype=complex)
     f[is_t] = _one_run(c.ft, run, "ft")
     f[~is_t] = _one_run(c.fd, run, "fd")
     rows = {s: _one_run(getattr(c, s), run, s) / f for s in "uex"}
-    s_un = np.asarray(_one_run(c.u_neighbour_power, run, "u_neighbour_power"), dtype=float)
-    d_alpha = {k: np.zeros((nf, nf), dtype=complex) for k in ("pe", "px")}
-    d_beta = {k: np.zeros((nf, nf), dtype=complex) for k in ("pe", "px")}
+    # d H / d z and d H / d conj(z), z = (dU, dX) of every bin: (2 estimates, 2 parts, nf, nf)
+    alpha = np.zeros((2, 2, nf, nf), dtype=complex)
+    beta = np.zeros((2, 2, nf, nf), dtype=complex)
     for dst in (~is_t, is_t):
         src = ~dst
         own = {s: rows[s][dst] for s in "uex"} | {"Hpe": hpe[dst], "Hpx": hpx[dst]}
@@ -247,34 +286,94 @@ def fc_frf_covariance(
             s: interpolate_coefficients(omega[src], other[s], omega[dst], interpolation)
             for s in "uex"
         }
-        ra, rb_a, rb_b = _row_jacobians(own, other, h, f, src, dst, omega, interpolation)
+        ra, rb_a, rb_b = _row_jacobians(own, other, f, src, dst, omega, interpolation)
         det = tilde["e"] * own["x"] - own["e"] * tilde["x"]
         idx = np.flatnonzero(dst)
-        for key, ga, gb in (("pe", -tilde["x"], own["x"]), ("px", -tilde["e"], own["e"])):
+        for i, (ga, gb) in enumerate(((-tilde["x"], own["x"]), (-tilde["e"], own["e"]))):
             # delta H = (ga r_a + gb r_b) / det, r_a at the own bin only
-            d_alpha[key][idx] = (gb / det)[:, None] * rb_a
-            d_alpha[key][idx, idx] += ga * ra / det
-            d_beta[key][idx] = (gb / det)[:, None] * rb_b
-    # Real Jacobian: d/dRe nu = alpha + beta, d/dIm nu = j (alpha - beta).
-    blocks = []
-    for key in ("pe", "px"):
-        d_re = d_alpha[key] + d_beta[key]
-        d_im = 1j * (d_alpha[key] - d_beta[key])
-        blocks += [np.hstack([d_re.real, d_im.real]), np.hstack([d_re.imag, d_im.imag])]
-    g = np.vstack(blocks)  # (4 nf, 2 nf)
-    var = np.concatenate([s_un, s_un]) / 2.0  # E(Re nu)^2 = E(Im nu)^2 = S_UN^2 / 2
-    cov = (g * var[None, :]) @ g.T
+            for comp in range(2):
+                alpha[i, comp, idx] = (gb / det)[:, None] * rb_a[comp]
+                alpha[i, comp, idx, idx] += ga * ra[:, comp] / det
+                beta[i, comp, idx] = (gb / det)[:, None] * rb_b[comp]
+    # Real Jacobian: d/dRe z = alpha + beta, d/dIm z = j (alpha - beta); columns
+    # [Re dU, Re dX, Im dU, Im dX] (blocks of nf), rows [Re Hpe, Im Hpe, Re Hpx, Im Hpx].
+    d_re = np.concatenate([alpha[:, 0] + beta[:, 0], alpha[:, 1] + beta[:, 1]], axis=-1)
+    d_im = 1j * np.concatenate([alpha[:, 0] - beta[:, 0], alpha[:, 1] - beta[:, 1]], axis=-1)
+    d = np.concatenate([d_re, d_im], axis=-1)  # (2, nf, 4 nf)
+    g = np.concatenate([d[0].real, d[0].imag, d[1].real, d[1].imag])  # (4 nf, 4 nf)
+    cov = g @ _real_noise(sigma) @ g.T
     bad = np.tile(np.isnan(hpe) | np.isnan(hpx), 4)
     cov[bad, :] = np.nan
     cov[:, bad] = np.nan
     return cov
 
 
+def neighbour_noise_covariance(
+    u: ArrayLike,
+    x: ArrayLike,
+    frequencies: InputFrequencies,
+    neighbours: int = 2,
+    *,
+    Kc: float = KC_DEFAULT,
+    plant: Callable[[NDArray[np.float64]], NDArray[np.complex128]] | None = None,
+) -> NDArray[np.complex128]:
+    """``E[z z^H]`` of ``z = (U, X)`` at the non-excited bins next to every input bin.
+
+    The remnant's joint spectrum of ``u`` and ``x`` measured where nothing else is: the
+    mean of ``z_b z_b^H`` over the ``neighbours`` nearest non-excited bins ``b`` on each
+    side (those of Eq. 10), with ``z_b = (U_b, X_b Hc(omega_k) / Hc(omega_b))``: ``x``
+    carried to the input frequency ``omega_k`` through the plant (the neighbours of the
+    densely excited low frequencies lie up to a factor 2 away in frequency, where ``Hc``
+    differs by up to 4). Unlike the loop's ``(1, Hc)`` it holds what of the remnant in ``x``
+    is not ``Hc`` times that in ``u``: the leakage of a remnant that is not periodic in the
+    window (module notes).
+
+    Parameters
+    ----------
+    u, x : array_like, shape (samples,)
+        One run's control signal and state over the window.
+    frequencies : InputFrequencies
+        The input bins.
+    neighbours : int
+        Non-excited bins on each side.
+    Kc : float
+        Gain of ``Hc = Kc / s^2``.
+    plant : callable, optional
+        ``plant(omega) -> Hc(j omega)`` for another controlled element.
+
+    Returns
+    -------
+    ndarray of complex, shape (nf, 2, 2)
+        [control unit^2, control unit rad; rad^2], DFT-sum scaling like ``|U|^2``.
+    """
+    from identification.fourier import _neighbour_bins, dft_coefficients
+
+    uu, xx = np.asarray(u, dtype=float), np.asarray(x, dtype=float)
+    if uu.ndim != 1 or uu.shape != xx.shape or uu.size != frequencies.n_samples:
+        raise FourierIdentificationError(
+            f"u and x must be one run of {frequencies.n_samples} samples; got shapes "
+            f"{uu.shape}, {xx.shape}"
+        )
+    bins = _neighbour_bins(frequencies.k, uu.size, int(neighbours))
+    union = np.unique(np.concatenate(bins))
+    hc_of = (lambda w: hc_frf(w, Kc)) if plant is None else plant
+    w0 = frequencies.omega0
+    z = np.stack([dft_coefficients(uu, union), dft_coefficients(xx, union)])  # (2, nb)
+    z[1] /= np.asarray(hc_of(union * w0), dtype=complex)
+    hc_k = np.asarray(hc_of(frequencies.omega), dtype=complex)
+    out = np.empty((frequencies.k.size, 2, 2), dtype=complex)
+    for i, b in enumerate(bins):
+        zb = z[:, np.searchsorted(union, b)] * np.array([1.0, hc_k[i]])[:, None]
+        out[i] = zb @ zb.conj().T / b.size
+    return out
+
+
 def fc_estimate_covariance(
     estimate: FrequencyResponseEstimate,
     episode: Episode,
     *,
-    hc: ArrayLike | None = None,
+    plant: Callable[[NDArray[np.float64]], NDArray[np.complex128]] | None = None,
+    noise: Literal["loop", "neighbours"] = "loop",
 ) -> NDArray[np.float64]:
     """:func:`fc_frf_covariance` of an :func:`~identification.fourier.fc_identify` estimate.
 
@@ -288,9 +387,13 @@ def fc_estimate_covariance(
         ``method="fc"``, one run (e.g. the averaged runs).
     episode : Episode
         The window the estimate was identified from (averaged where it was averaged).
-    hc : array_like of complex, optional
-        The controlled element's FRF at the estimate's frequencies for a plant other than
-        ``settings["Kc"] / s^2``.
+    plant : callable, optional
+        ``plant(omega) -> Hc(j omega)`` for a controlled element other than
+        ``settings["Kc"] / s^2`` (the ``plant`` of ``fc_identify``).
+    noise : {"loop", "neighbours"}
+        The noise of the coefficients: the loop's ``S_UN^2 (1, Hc) (1, Hc)^H`` (Eq. 10's
+        remnant power) or the joint spectrum of ``u`` and ``x`` at the neighbouring bins
+        (:func:`neighbour_noise_covariance`).
 
     Returns
     -------
@@ -338,6 +441,20 @@ def fc_estimate_covariance(
             "coefficients give another Hpe, Hpx (pass the window the estimate saw, averaged "
             "where it was averaged)"
         )
+    if noise not in ("loop", "neighbours"):
+        raise FourierIdentificationError(f"noise must be 'loop' or 'neighbours'; got {noise!r}")
+    sigma = None
+    kc = float(st["Kc"])
+    if noise == "neighbours":
+        sigma = neighbour_noise_covariance(
+            episode.u, episode.x, freqs, int(st["neighbours"]), Kc=kc, plant=plant
+        )
     return fc_frf_covariance(
-        coefs, hpe, hpx, interpolation=st["interpolation"], Kc=float(st["Kc"]), hc=hc
+        coefs,
+        hpe,
+        hpx,
+        interpolation=st["interpolation"],
+        Kc=kc,
+        hc=None if plant is None else plant(freqs.omega),
+        noise_covariance=sigma,
     )

@@ -19,13 +19,16 @@ every parameter is tested with the repeated-measures ANOVA of
 themselves when none is given).
 
 Where the truth is known (simulated pilot models), every fitted parameter is compared with it
-in units of its CRLB standard deviation (Eq. (A4)), and the ARX fits also in units of the
-standard deviation their estimate's joint covariance gives
-(:func:`identification.fit.parameter_covariance` with
-:func:`identification.pipeline.arx_frf_covariance`). The two differ because Eq. (A4) treats
-the estimate's errors as independent over frequency and between ``Hpe`` and ``Hpx``; the
-ARX estimate's are not (its FRFs at 24 frequencies are functions of some 25 coefficients
-fitted to the same data), and on averaged data its fits spread up to four times the bound.
+in units of its CRLB standard deviation (Eq. (A4)), and also in units of the standard
+deviation its estimate's joint covariance gives (:func:`identification.fit.parameter_covariance`
+with :func:`identification.pipeline.arx_frf_covariance` for ARX and
+:func:`identification.fourier_covariance.fc_estimate_covariance` for FC). The two differ
+because Eq. (A4) treats the estimate's errors as independent over frequency and between
+``Hpe`` and ``Hpx``; neither estimate's are: the ARX FRFs at 24 frequencies are functions of
+some 25 coefficients fitted to the same data, and an FC estimate shares the interpolated
+coefficients of the other forcing function with its neighbours and solves ``Hpe`` and
+``Hpx`` from the same two rows (Eqs. 2, 3). On averaged data the fits spread up to four
+times the bound.
 """
 
 from __future__ import annotations
@@ -53,6 +56,11 @@ __all__ = [
 
 #: The identification methods of Table 4.
 METHODS = ("fc", "arx")
+#: The noise of the Fourier coefficients in the FC estimate's joint covariance
+#: (:func:`identification.fourier_covariance.fc_estimate_covariance`): the joint spectrum
+#: of ``u`` and ``x`` at the neighbouring bins, which holds the leakage of the simulated
+#: (non-periodic) remnant into ``x`` that the loop's ``(1, Hc)`` leaves out above 8 rad/s.
+FC_NOISE = "neighbours"
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +84,8 @@ class CellAnalysis:
     arx_std_full : dict of str to float
         Standard deviation of each ARX-fitted parameter from the ARX estimate's joint
         covariance (see the module notes) [unit of the parameter].
+    fc_std_full : dict of str to float
+        The same for the FC-fitted parameters and the FC estimate's joint covariance.
     """
 
     subject: str
@@ -87,22 +97,26 @@ class CellAnalysis:
     vaf_single: NDArray[np.float64]
     vaf_bj: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     arx_std_full: dict[str, float] = field(default_factory=dict)
+    fc_std_full: dict[str, float] = field(default_factory=dict)
 
     def z_scores(self, method: str, std: str = "crlb") -> NDArray[np.float64] | None:
         """``(fitted - true) / std`` of the seven parameters, or ``None`` (no truth).
 
-        ``std``: ``"crlb"`` (the CRLB std, Eq. (A4)) or ``"full"`` (ARX only: from the
-        estimate's joint covariance, :attr:`arx_std_full`).
+        ``std``: ``"crlb"`` (the CRLB std, Eq. (A4)) or ``"full"`` (from the estimate's
+        joint covariance, :attr:`arx_std_full` or :attr:`fc_std_full`).
         """
+        if std not in ("crlb", "full"):
+            raise ValueError(f"std must be 'crlb' or 'full'; got {std!r}")
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}; got {method!r}")
         if self.truth is None:
             return None
         fit = self.fits[method]
-        if std == "full" and method == "arx":
-            sd = np.array([self.arx_std_full[n] for n in FIT_PARAMETER_NAMES])
-        elif std == "crlb":
-            sd = np.array([fit.crlb_std[n] for n in FIT_PARAMETER_NAMES])
+        if std == "full":
+            full = self.arx_std_full if method == "arx" else self.fc_std_full
+            sd = np.array([full[n] for n in FIT_PARAMETER_NAMES])
         else:
-            raise ValueError(f"std must be 'crlb', or 'full' for method 'arx'; got {std!r}")
+            sd = np.array([fit.crlb_std[n] for n in FIT_PARAMETER_NAMES])
         return (fit.parameters.fit_vector() - self.truth.fit_vector()) / sd
 
 
@@ -121,9 +135,12 @@ def analyse_cell(cell: Cell, recipe: Any, bj_trials: int = 0) -> CellAnalysis:
 
     avg = identify(cell.episode, recipe.replace(average=True))
     fits = {m: fit_frequency_response(avg.estimate(m), settings=recipe.fit) for m in METHODS}
-    assert avg.arx is not None
-    cov = parameter_covariance(fits["arx"], avg.arx.estimate, arx_frf_covariance(avg.arx))
-    std_full = dict(zip(FIT_PARAMETER_NAMES, np.sqrt(np.diag(cov)).tolist(), strict=True))
+    assert avg.arx is not None and avg.fc is not None
+    frf_cov = {"arx": arx_frf_covariance(avg.arx), "fc": _fc_covariance(cell, recipe, avg)}
+    std_full = {}
+    for m in METHODS:
+        cov = parameter_covariance(fits[m], avg.estimate(m), frf_cov[m])
+        std_full[m] = dict(zip(FIT_PARAMETER_NAMES, np.sqrt(np.diag(cov)).tolist(), strict=True))
     orders = avg.arx.estimate.settings["orders"]
     chosen = tuple(orders[k] for k in ("na", "nb_e", "nb_x", "nk_e", "nk_x"))
     single = identify(
@@ -140,8 +157,27 @@ def analyse_cell(cell: Cell, recipe: Any, bj_trials: int = 0) -> CellAnalysis:
         vaf_averaged=float(avg.arx.vaf_percent[0]),
         vaf_single=np.asarray(single.arx.vaf_percent, dtype=float),
         vaf_bj=vaf_bj,
-        arx_std_full=std_full,
+        arx_std_full=std_full["arx"],
+        fc_std_full=std_full["fc"],
     )
+
+
+def _fc_covariance(cell: Cell, recipe: Any, avg: Identification) -> NDArray[np.float64]:
+    """The joint covariance of the cell's FC estimate, from the window it was identified on.
+
+    The window and average of :func:`identification.pipeline.identify` are taken again;
+    :func:`~identification.fourier_covariance.fc_estimate_covariance` checks that their
+    Fourier coefficients give the estimate.
+    """
+    from identification.fourier_covariance import fc_estimate_covariance
+    from identification.pipeline import select_recipe_window
+
+    rec = recipe.replace(average=True)
+    ep, _ = select_recipe_window(cell.episode, rec, None, [])
+    if ep.u.ndim == 2:
+        ep = ep.average()
+    assert avg.fc is not None
+    return fc_estimate_covariance(avg.fc, ep, plant=rec.hc, noise=FC_NOISE)
 
 
 def _bj_vaf(single: Identification, orders: tuple[int, ...], n: int) -> NDArray[np.float64]:
@@ -215,11 +251,13 @@ class ExperimentAnalysis:
 
         Per method: ``cells`` (with a truth), ``within`` (cells all within), ``share``,
         ``parameters_within`` (share of single parameter comparisons), ``max_abs_z``; and
-        ``arx_full``: the same for the ARX fits in units of :attr:`CellAnalysis.arx_std_full`.
+        ``fc_full``, ``arx_full``: the same in units of the std from each estimate's joint
+        covariance (:attr:`CellAnalysis.fc_std_full`, :attr:`CellAnalysis.arx_std_full`).
         """
         out: dict[str, Any] = {}
         known = [c for c in self.cells if c.truth is not None]
-        for key, m, std in (*((m, m, "crlb") for m in METHODS), ("arx_full", "arx", "full")):
+        keys = [(m, m, "crlb") for m in METHODS] + [(f"{m}_full", m, "full") for m in METHODS]
+        for key, m, std in keys:
             z = np.array([c.z_scores(m, std) for c in known]).reshape(-1, len(FIT_PARAMETER_NAMES))
             ok = np.abs(z) <= sigmas
             out[key] = {

@@ -4,8 +4,9 @@ Written into the experiment's folder (Nieuwenhuizen et al. (2008), Sec. VI.B):
 
 * ``table4.csv`` -- one row per subject (and ``pooled``), condition, method, parameter: the
   fitted value, its CRLB (of the variance, as Table 4 prints it) and CRLB std, on-bound flag,
-  the true value and ``z = (fit - true) / CRLB std`` where the truth is known; for ARX also
-  ``std_full``, the std from the estimate's joint covariance, and ``z_full`` in its units;
+  the true value and ``z = (fit - true) / CRLB std`` where the truth is known; also
+  ``std_full``, the std from the estimate's joint covariance (FC and ARX), and ``z_full`` in
+  its units;
 * ``table4.md`` -- the pooled Table 4 (FC, ARX, FC CRLB, ARX CRLB per condition);
 * ``vaf.csv`` -- per cell the ARX VAF on the averaged data, per single trial (median, range)
   and the Box-Jenkins VAF on the first single trials;
@@ -42,7 +43,8 @@ def table4_rows(result: ExperimentAnalysis) -> list[dict[str, Any]]:
         for m in METHODS:
             fit = c.fits[m]
             z = c.z_scores(m)
-            z_full = c.z_scores(m, "full") if m == "arx" else None
+            z_full = c.z_scores(m, "full")
+            std_full = c.arx_std_full if m == "arx" else c.fc_std_full
             for j, name in enumerate(FIT_PARAMETER_NAMES):
                 rows.append(
                     {
@@ -56,7 +58,7 @@ def table4_rows(result: ExperimentAnalysis) -> list[dict[str, Any]]:
                         "on_bound": bool(fit.on_bound and fit.on_bound[name]),
                         "true": None if c.truth is None else getattr(c.truth, name),
                         "z": None if z is None else float(z[j]),
-                        "std_full": c.arx_std_full.get(name) if m == "arx" else None,
+                        "std_full": std_full.get(name),
                         "z_full": None if z_full is None else float(z_full[j]),
                     }
                 )

@@ -36,6 +36,7 @@ from identification.fourier_covariance import (
     fc_estimate_covariance,
     fc_frf_covariance,
     interpolation_jacobian,
+    neighbour_noise_covariance,
 )
 from identification.pilot_model import hc_frf
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
@@ -209,26 +210,39 @@ def periodic_mc(periodic_loop: Loop, true_params: PilotModelParameters) -> dict:
     )
     c = _coefficients(ep)
     hpe, hpx = fc_frequency_response(c)
-    predicted = np.mean([fc_frf_covariance(c, hpe, hpx, run=i) for i in range(MC_RUNS)], axis=0)
+    sigma = [neighbour_noise_covariance(ep.u[i], ep.x[i], c.frequencies) for i in range(MC_RUNS)]
+    predicted = {
+        "loop": np.mean([fc_frf_covariance(c, hpe, hpx, run=i) for i in range(MC_RUNS)], axis=0),
+        "neighbours": np.mean(
+            [
+                fc_frf_covariance(c, hpe, hpx, run=i, noise_covariance=sigma[i])
+                for i in range(MC_RUNS)
+            ],
+            axis=0,
+        ),
+    }
     sample = np.cov(np.concatenate([hpe.real, hpe.imag, hpx.real, hpx.imag], axis=1).T)
     r1 = np.median(signal_to_noise(c, hpe, hpx).r1, axis=0)
     reliable = (r1 >= 10) & (c.frequencies.omega >= 1.0)
-    return {"predicted": predicted, "sample": sample, "reliable": reliable}
+    return {"predicted": predicted, "sample": sample, "reliable": reliable, "episode": ep, "c": c}
 
 
 def _corr(C: np.ndarray, a: int, b: int) -> float:
     return float(C[a, b] / np.sqrt(C[a, a] * C[b, b]))
 
 
-def test_variances_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dict) -> None:
+@pytest.mark.parametrize("noise", ["loop", "neighbours"])
+def test_variances_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dict, noise) -> None:
     """The predicted variances of Re and Im of Hpe, Hpx against the sample over 300 runs.
 
-    Measured (seeds 3, 4): ratios 0.87-1.33, median 1.05. The sample variance of 300 runs
+    Measured (loop noise, seeds 3, 4): ratios 0.87-1.33, median 1.05; the neighbours' joint
+    spectrum of u and x is the loop's here (no leakage). The sample variance of 300 runs
     has a standard error of sqrt(2 / 299) = 8.2 %; the prediction, the mean over runs of a
     first-order covariance evaluated at each run's noisy estimates, is biased up by O(1/r1)
     (|G|^2 of noisy estimates; up to ~10 % at r1 = 10).
     """
-    pred, samp, rel = periodic_mc["predicted"], periodic_mc["sample"], periodic_mc["reliable"]
+    pred, samp = periodic_mc["predicted"][noise], periodic_mc["sample"]
+    rel = periodic_mc["reliable"]
     assert rel.sum() >= 16
     ratio = (np.diag(pred) / np.diag(samp)).reshape(4, -1)[:, rel]
     print("predicted / sample variance", np.round(ratio, 3).tolist())
@@ -239,7 +253,8 @@ def test_variances_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dict) 
     assert 0.95 < np.median(ratio) < 1.12
 
 
-def test_correlations_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dict) -> None:
+@pytest.mark.parametrize("noise", ["loop", "neighbours"])
+def test_correlations_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dict, noise) -> None:
     """Hpe-Hpx at one frequency and neighbouring frequencies (shared interpolated rows).
 
     The standard error of a sample correlation rho over n runs is (1 - rho^2) / sqrt(n);
@@ -247,7 +262,8 @@ def test_correlations_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dic
     Measured: Hpe-Hpx -0.17 to -0.98 predicted against -0.16 to -0.98; adjacent
     disturbance/target pairs 0.94-1.00 against 0.94-1.00, the others near 0 on both.
     """
-    pred, samp, rel = periodic_mc["predicted"], periodic_mc["sample"], periodic_mc["reliable"]
+    pred, samp = periodic_mc["predicted"][noise], periodic_mc["sample"]
+    rel = periodic_mc["reliable"]
     nf = rel.size
     idx = np.flatnonzero(rel)
     pairs = [(k, 2 * nf + k) for k in idx]  # Re Hpe, Re Hpx at one frequency
@@ -260,6 +276,19 @@ def test_correlations_match_monte_carlo_with_a_periodic_remnant(periodic_mc: dic
         assert abs(rp - rs) < 4 * (1 - rs**2) / np.sqrt(MC_RUNS) + 0.02, (a, b, rp, rs)
         strong += abs(rs) > 0.9
     assert strong >= 10  # the test has correlations worth the name to check
+
+
+def test_neighbour_noise_is_the_loops_without_leakage(periodic_mc: dict) -> None:
+    # The periodic loop has X = Hc U at every non-excited bin (no forcing there, no leakage):
+    # the joint spectrum's U part is Eq. (10)'s S_UN^2 (same bins, same mean) and, with X
+    # carried to the input frequency through Hc, its X part Hc(omega_k) times it: the loop
+    # model exactly (to rounding).
+    ep, c = periodic_mc["episode"], periodic_mc["c"]
+    sigma = neighbour_noise_covariance(ep.u[0], ep.x[0], c.frequencies)
+    assert_allclose(sigma[:, 0, 0].real, c.u_neighbour_power[0], rtol=1e-12)
+    hc = hc_frf(c.frequencies.omega, 4.0)
+    assert_allclose(sigma[:, 1, 0] / sigma[:, 0, 0], hc, rtol=1e-9)
+    assert_allclose(sigma[:, 1, 1] / sigma[:, 0, 0], np.abs(hc) ** 2, rtol=1e-9)
 
 
 # ------------------------------------------------------------------------ from an estimate
@@ -282,6 +311,18 @@ def test_estimate_covariance_refuses_other_data(
     runs = periodic_loop(true_params, PAPER_TARGET, PAPER_DISTURBANCE, runs=2, remnant_std=0.1)
     with pytest.raises(FourierIdentificationError, match="one run"):
         fc_estimate_covariance(fc_identify(runs), runs)
+    with pytest.raises(FourierIdentificationError, match="noise must be"):
+        fc_estimate_covariance(est, exact_noisy, noise="white")  # type: ignore[arg-type]
+
+
+def test_estimate_covariance_with_the_neighbours_noise(exact_noisy: Episode) -> None:
+    est = fc_identify(exact_noisy)
+    c = _coefficients(exact_noisy)
+    sigma = neighbour_noise_covariance(exact_noisy.u, exact_noisy.x, c.frequencies)
+    expected = fc_frf_covariance(c, est.Hpe, est.Hpx, noise_covariance=sigma)
+    assert_allclose(fc_estimate_covariance(est, exact_noisy, noise="neighbours"), expected)
+    with pytest.raises(FourierIdentificationError, match="noise_covariance must have shape"):
+        fc_frf_covariance(c, est.Hpe, est.Hpx, noise_covariance=sigma[:3])
 
 
 @pytest.fixture(scope="module")

@@ -78,6 +78,46 @@ def test_arx_fits_within_3_std_of_their_joint_covariance_in_90_percent_of_cells(
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured on this protocol: all 7 FC-fitted parameters within 3 std of the FC "
+    "estimate's joint covariance (fc_estimate_covariance, neighbours' noise) in 12 of 16 "
+    "cells, 96 % of the single comparisons (10 of 16 and 93 % with the loop's noise; 8 of "
+    "16 in CRLB units). Two causes. Bias: fitted to the noise-free loop with the same "
+    "weights, FC's interpolation (Eq. 2) biases omega_nm by +0.3 to +1.8 std in every cell, "
+    "tau_m by -1.6 (S1/TR), Km by -1.2 (S3/DF); less that bias 13 of 16 cells lie within 3 "
+    "std. Variance the model leaves out: the other three miss in omega_nm only, where the "
+    "remnant's leakage into x (correlated over frequency) spreads Hpe at 10-14 rad/s about "
+    "1.4 times the model's std (Monte Carlo of 100 averaged cells)",
+)
+def test_fc_fits_within_3_std_of_their_joint_covariance_in_90_percent_of_cells(sec6) -> None:
+    t = sec6.truth_summary(3.0)["fc_full"]
+    assert t["share"] >= 0.9
+
+
+@pytest.mark.slow
+def test_fc_single_comparisons_within_3_std_of_their_joint_covariance(sec6) -> None:
+    # With an unbiased estimate and its true covariance a parameter lies within 3 std with
+    # probability 0.997; the 10 % margin holds the interpolation bias of FC (up to 1.8 std
+    # in omega_nm, the xfail above). In CRLB units (Eq. A4) the share is 88 %: the bound
+    # leaves out the correlations the joint covariance carries.
+    t = sec6.truth_summary(3.0)
+    assert t["fc_full"]["parameters_within"] >= 0.9
+    assert t["fc_full"]["parameters_within"] > t["fc"]["parameters_within"]
+
+
+@pytest.mark.slow
+def test_table4_has_the_joint_covariance_columns_for_both_methods(sec6) -> None:
+    from mlid.experiment.report import table4_rows
+
+    rows = [r for r in table4_rows(sec6) if r["subject"] != "pooled"]
+    for r in rows:
+        assert r["std_full"] is not None and r["std_full"] > 0, r
+        assert r["z_full"] == pytest.approx((r["value"] - r["true"]) / r["std_full"])
+    assert {r["method"] for r in rows} == {"fc", "arx"}
+
+
+@pytest.mark.slow
 def test_vaf_observations(sec6) -> None:
     # Sec. VI.B: ARX VAF on 10 averaged trials about 95 %, on single trials 85-90 %. Averaging
     # divides the remnant variance by 10, so the averaged VAF exceeds every cell's single
