@@ -22,8 +22,15 @@ coefficients of an input bin ``k`` together,
 
 with :math:`\nu_k = N_k / (1 + H_c (H_{pe} + H_{px}))` the remnant's share of ``U`` and its
 power the mean ``|U|^2`` at the neighbouring non-excited bins, the :math:`S^2_{U_N}` of
-Eq. (10) (so that :math:`E|N_k|^2 = S^2_N` of Eq. 10). The :math:`\nu_k` are circular and
+Eq. (10) (so that :math:`E|N_k|^2 = S^2_N` of Eq. 10). The noise is circular and
 independent over bins (DFT of a stationary noise over an integer number of periods).
+
+A remnant that is not periodic in the window breaks ``dX = Hc dU``: the DFT of ``x``, a
+double integral, then holds a transient that leaks over all bins (on the simulated loop,
+``E|X|^2`` at the non-excited bins is 11-25 times ``|Hc|^2 E|U|^2`` at 10-16 rad/s). The
+second noise model, :func:`neighbour_noise_covariance`, measures the joint spectrum of
+``(U, X)`` at the same neighbouring bins instead of assuming ``(1, Hc)``; it equals the
+loop's where there is no leakage (periodic remnant).
 
 Propagation
 -----------
@@ -50,9 +57,20 @@ input frequencies) and the SNR is large, the diagonal of ``C`` reproduces the fi
 terms of Eqs. (5), (7): ``|Hpe|^2 / r1 + 1 / r~2`` (``nearest``) for the complex error of
 ``Hpe``, where the linear schemes replace ``1 / r~2`` by ``sum_i W_ji^2 / r2_i`` (averaging
 two independent noises lowers their variance). The terms of Eqs. (4)-(9) beyond first order
-in ``1 / r`` (the heavy tail of ``1 / (Fd + N1)``) are not in ``C``; nor is the leakage of a
-remnant that is not periodic in the window, which makes the spread of ``x`` exceed the model
-above about 10 rad/s (module notes of :mod:`identification.fourier_uncertainty`).
+in ``1 / r`` (the heavy tail of ``1 / (Fd + N1)``) are not in ``C``.
+
+How close it is
+---------------
+Against the sample covariance of Monte Carlo estimates (``tests/identification/
+test_fc_covariance*.py``): with a periodic remnant (300 runs, the assumptions met) the
+predicted variances are 0.87-1.33 of the sample's where ``r1 >= 10`` (median 1.05) and the
+correlations (``Hpe``-``Hpx`` -0.2 to -0.98, neighbouring disturbance/target frequencies
+0.94-1.00) agree to the sampling error, for both noise models. On the simulated loop
+(100 cells of 10 averaged runs, median prediction over cells / sample variance): 2-9 rad/s
+loop 0.85, neighbours 0.99; 10-17 rad/s loop 0.45, neighbours 0.72 (0.94 on another seed);
+element by element 0.3-1.9. What remains is the leakage's correlation over frequency,
+which neither model holds. Below 2 rad/s single runs have ``r1 < 1`` and the first-order
+model does not describe their heavy-tailed spread.
 
 References
 ----------
