@@ -138,6 +138,9 @@ def crossover(
     lw = np.log(om)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = m0 / (m0 - m1)
+    # Runs without a crossing are set to nan below; their t (from the first interval, any
+    # size) must not overflow exp on the way.
+    t = np.where(has, t, 0.0)
     omega_c = np.exp(lw[i] + t * (lw[i + 1] - lw[i]))
     pm = _wrap_deg(180.0 + np.degrees(p0 + t * (p1 - p0)))
     omega_c = np.where(has, omega_c, np.nan)

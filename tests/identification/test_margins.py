@@ -142,3 +142,17 @@ def test_crossover_rejects_bad_input():
         crossover(omega, np.full(10, np.nan))
     with pytest.raises(ValueError, match="omega_range"):
         crossover_of(lambda w: 1 / w, (10.0, 1.0))
+
+
+def test_no_crossing_gives_no_overflow_warning():
+    # A run whose |L| stays above 1 with nearly equal first two magnitudes made t huge and
+    # exp() overflow (seen in 100,000-run studies); only the NoCrossoverWarning may appear.
+    import warnings
+
+    omega = np.geomspace(0.1, 10.0, 5)
+    L = np.array([[5.0, 5.0 * (1 - 1e-15), 4.0, 3.0, 2.0], [2.0, 0.5, 0.4, 0.3, 0.2]]) + 0j
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.warns(NoCrossoverWarning, match="1 of 2"):
+            c = crossover(omega, L)
+    assert np.isnan(c.omega_c[0]) and np.isfinite(c.omega_c[1])
