@@ -15,8 +15,9 @@ p]``, so that with the reversed taps split the same way, ``g[q, p] = h[::-1][q d
 one BLAS product ``xb @ g.T`` of shape ``(blocks, Q)`` followed by the sum of its ``Q``
 shifted columns (``Q = ceil(taps / down)``, 21 for 201 taps and ``down = 10``). The result
 equals ``resample_poly``'s to rounding (the sums are taken in another order; tested against
-it to 1e-13 of the signal's size) and took 0.05-0.08 s instead of 0.32 s per signal of 1,000
-runs on this project's 2-core machine.
+it to 1e-13 of the signal's size) and takes about 0.10 s instead of 0.34 s per signal of
+1,000 time-major runs of 8192 samples on this project's 2-core machine. Its temporary is
+``21 / down`` times the input's size for scipy's design (2.1x at 100 -> 10 Hz).
 """
 
 from __future__ import annotations
@@ -37,11 +38,16 @@ def resample_poly_taps(
     ----------
     up, down : int
         Resampling factors in lowest terms.
-    window : str, tuple or ndarray
+    window : str, tuple, list or ndarray
         A window for ``scipy.signal.firwin`` (scipy's design: ``20 max(up, down) + 1`` taps,
         cutoff at the new Nyquist frequency), or the taps themselves.
+
+    Returns
+    -------
+    ndarray
+        The taps [-], times ``up``.
     """
-    if isinstance(window, np.ndarray):
+    if isinstance(window, (np.ndarray, list)):
         h = np.array(window, dtype=float)
     else:
         max_rate = max(up, down)
@@ -63,7 +69,7 @@ def decimate_fir(
     taps : ndarray, shape (2 half_len + 1,)
         The filter, as :func:`resample_poly_taps` gives it (already times ``up = 1``).
     down : int
-        Decimation factor, >= 1.
+        Decimation factor, >= 2.
     axis : int
         The time axis of ``x``.
 
@@ -77,10 +83,15 @@ def decimate_fir(
     h = np.asarray(taps, dtype=float)
     if h.ndim != 1 or h.size % 2 != 1:
         raise ValueError(f"taps must be a 1-D array of odd length; got shape {h.shape}")
-    if down < 1:
-        raise ValueError(f"down must be >= 1; got {down}")
+    if isinstance(down, bool) or not isinstance(down, (int, np.integer)) or down < 2:
+        raise ValueError(
+            f"down must be an integer >= 2 (1 is no decimation: resample_poly returns the "
+            f"signal unfiltered); got {down!r}"
+        )
     x = np.moveaxis(np.asarray(x, dtype=float), axis, -1)
     n = x.shape[-1]
+    if n < 1:
+        raise ValueError("x has no samples along the time axis")
     half = (h.size - 1) // 2
     n_out = -(-n // down)
     q = -(-h.size // down)

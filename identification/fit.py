@@ -462,9 +462,17 @@ def parameter_covariance(
         )
     if estimate.n_runs is not None:
         raise InputError("parameter_covariance takes an estimate of one run")
+    fitted_nf = fit.settings.get("n_frequencies", nf)
+    if fitted_nf != nf:
+        raise InputError(
+            f"the fit was made at {fitted_nf} frequencies, the estimate has {nf}: give the "
+            "estimate that was fitted"
+        )
     p = fit.parameters
     _, _, dpe, dpx = pilot_model_jacobian(p.fit_vector(), w, p.tau_v1, p.tau_v2)
-    if estimate.std_mag_Hpe is None or estimate.std_mag_Hpx is None:
+    # The weights the fit used (its settings record them), not the estimate's as given.
+    unit = fit.settings.get("weights") == "unit"
+    if unit or estimate.std_mag_Hpe is None or estimate.std_mag_Hpx is None:
         s_pe = s_px = np.ones(nf)
     else:
         s_pe, s_px = np.asarray(estimate.std_mag_Hpe), np.asarray(estimate.std_mag_Hpx)

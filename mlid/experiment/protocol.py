@@ -221,13 +221,25 @@ class ExperimentProtocol:
             base = load_recipe(self.recipe)
         except RecipeError as exc:
             raise ProtocolError(f"{self.source}: [experiment] recipe: {exc}") from None
-        if not self.recipe_changes:
-            return base
-        record = {**base.to_dict(), **self.recipe_changes}
-        try:
-            return IdentificationSettings.from_dict(record, source=f"{self.source}: [recipe]")
-        except RecipeError as exc:
-            raise ProtocolError(str(exc)) from None
+        recipe = base
+        if self.recipe_changes:
+            record = base.to_dict()
+            for key, value in self.recipe_changes.items():
+                # A sub-table ([recipe.fit]) changes the named recipe's fields in it, not all.
+                old = record.get(key)
+                both = isinstance(old, dict) and isinstance(value, dict)
+                record[key] = {**old, **value} if both else value
+            try:
+                recipe = IdentificationSettings.from_dict(record, source=f"{self.source}: [recipe]")
+            except RecipeError as exc:
+                raise ProtocolError(str(exc)) from None
+        missing = [m for m in ("fc", "arx") if m not in recipe.methods]
+        if missing:
+            raise ProtocolError(
+                f"{self.source}: the recipe's methods must include fc and arx (the experiment "
+                f"identifies and fits both); missing {missing}"
+            )
+        return recipe
 
     def condition(self, name: str) -> Condition:
         """The condition called ``name``."""
@@ -470,6 +482,5 @@ def load_protocol(path: str | Path) -> ExperimentProtocol:
         figure_condition=fig_c,
         recipe_changes=dict(changes),
     )
-    if changes:
-        protocol.identification_recipe()  # refuse a bad change now, not after the flights
+    protocol.identification_recipe()  # refuse a bad recipe or change now, not after the flights
     return protocol

@@ -305,7 +305,24 @@ class StudyAccumulator:
         ----------
         part : StudyRuns
             The runs that follow those taken so far.
+
+        Raises
+        ------
+        ValueError
+            If ``part`` is of another study: other input frequencies or other methods than
+            the runs taken so far (they cannot be merged).
         """
+        if self._omega is not None:
+            if part.omega.shape != self._omega.shape or not np.array_equal(part.omega, self._omega):
+                raise ValueError(
+                    "these runs were identified at other input frequencies than the runs "
+                    "taken so far: they are of another study"
+                )
+            if set(part.methods) != set(self._scalars):
+                raise ValueError(
+                    f"these runs hold the methods {sorted(part.methods)}, the runs taken so far "
+                    f"{sorted(self._scalars)}: they are of another study"
+                )
         if self._omega is None:
             self._omega = part.omega
             self._first_run_arx = part.first_run_arx

@@ -55,3 +55,28 @@ def test_resample_signals_uses_it_to_rounding() -> None:
 def test_refuses_even_or_2d_taps(taps: np.ndarray) -> None:
     with pytest.raises(ValueError, match="odd length"):
         decimate_fir(np.zeros(20), taps, 2)
+
+
+def test_the_recorded_rate_returns_the_signals_unfiltered() -> None:
+    # resample_poly with up == down == 1 returns a copy of the signal; so must the resampler.
+    x = np.random.default_rng(1).standard_normal((2, 500))
+    out, dt_new, _ = resample_signals({"u": x}, 0.01, 100.0, trim=False)
+    assert dt_new == pytest.approx(0.01)
+    np.testing.assert_array_equal(out["u"], x)
+    assert not np.shares_memory(out["u"], x)
+
+
+@pytest.mark.parametrize("down", [1, 0, 2.5, True, "4"])
+def test_refuses_a_factor_that_is_not_a_decimation(down: object) -> None:
+    with pytest.raises(ValueError, match="down must be an integer >= 2"):
+        decimate_fir(np.zeros(20), np.ones(3), down)  # type: ignore[arg-type]
+
+
+def test_list_taps_and_empty_signals() -> None:
+    x = np.random.default_rng(2).standard_normal(100)
+    taps = [0.25, 0.5, 0.25]
+    ref = scipy.signal.resample_poly(x, 1, 2, window=np.array(taps))
+    got = decimate_fir(x, resample_poly_taps(1, 2, taps), 2)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13)  # the same sums reordered
+    with pytest.raises(ValueError, match="no samples"):
+        decimate_fir(np.zeros((3, 0)), np.ones(3), 2)

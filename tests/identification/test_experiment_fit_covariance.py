@@ -73,6 +73,24 @@ def test_correlated_errors_spread_by_the_sandwich_not_by_the_bound(
     assert np.all(spread / np.sqrt(np.median(fits.crlb, axis=0)) > 1.5)
 
 
+def test_the_fits_own_weights_and_frequencies(true_params: PilotModelParameters) -> None:
+    # A fit made with unit weights is propagated with unit weights, whatever std the estimate
+    # passed in carries; an estimate at other frequencies than the fit's is refused.
+    hpe, hpx = true_params.Hpe(OMEGA), true_params.Hpx(OMEGA)
+    spe, spx = LEVEL * np.abs(hpe), LEVEL * np.abs(hpx)
+    unit_fit = fit_pilot_model(OMEGA, hpe, hpx)
+    C = np.diag(np.concatenate([spe, spe, spx, spx]) ** 2)
+    with_std = parameter_covariance(unit_fit, _estimate(true_params, hpe, hpx, spe, spx), C)
+    without = parameter_covariance(unit_fit, _estimate(true_params, hpe, hpx, None, None), C)
+    assert_allclose(with_std, without, rtol=0, atol=0)  # the same arithmetic: bit for bit
+    half = slice(0, OMEGA.size // 2)
+    fewer = FrequencyResponseEstimate(
+        omega=OMEGA[half], Hpe=hpe[half], Hpx=hpx[half], method="test"
+    )
+    with pytest.raises(InputError, match="fit was made at"):
+        parameter_covariance(unit_fit, fewer, C[: 2 * OMEGA.size, : 2 * OMEGA.size])
+
+
 def test_covariance_shape_is_checked(true_params: PilotModelParameters) -> None:
     hpe, hpx = true_params.Hpe(OMEGA), true_params.Hpx(OMEGA)
     fit = fit_pilot_model(OMEGA, hpe, hpx)

@@ -5,6 +5,7 @@ test_experiment_sec6.py, slow)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +126,10 @@ def test_scale_factors_reach_the_task() -> None:
             r"p\.toml: \[recipe\]: recipe max_order must be a whole number >= 1",
         ),
         ("recipe = 3\n" + _minimal(), r"\[recipe\] must be a table"),
+        (
+            _minimal() + '[recipe]\nmethods = ["arx"]\n',
+            r"p\.toml: the recipe's methods must include fc and arx.*missing \['fc'\]",
+        ),
     ],
 )
 def test_bad_protocols_are_refused_naming_file_table_key(
@@ -145,6 +150,21 @@ def test_recipe_table_replaces_fields_of_the_named_recipe(tmp_path: Path) -> Non
     # the shipped protocol: the default recipe with ARX orders up to 12 (its notes say why)
     sec6 = load_protocol(SEC6).identification_recipe()
     assert sec6 == IdentificationSettings.default().replace(max_order=12)
+
+
+def test_recipe_sub_table_changes_only_its_own_fields(tmp_path: Path) -> None:
+    # [recipe.fit] max_iter must keep the named recipe's other fit settings (a recipe file
+    # with a non-default crlb_normalisation), not reset them to the defaults.
+    from identification.recipe import IdentificationSettings
+
+    base = IdentificationSettings.default()
+    named = base.replace(fit=dataclasses.replace(base.fit, crlb_normalisation="paper"))
+    (tmp_path / "r.json").write_text(json.dumps(named.to_dict()))
+    body = _minimal(extra_exp='recipe = "r.json"') + "[recipe.fit]\nmax_iter = 300\n"
+    got = load_protocol(_protocol(tmp_path, body)).identification_recipe()
+    assert got.fit.max_iter == 300
+    assert got.fit.crlb_normalisation == "paper"
+    assert got == named.replace(fit=dataclasses.replace(named.fit, max_iter=300))
 
 
 def test_missing_protocol_and_recorded_files(tmp_path: Path) -> None:

@@ -182,3 +182,18 @@ def test_studies_run_together_need_their_own_directories(tmp_path: Path) -> None
 def test_summary_of_no_chunk_is_refused() -> None:
     with pytest.raises(ValueError, match="at least one chunk"):
         StudySummary.from_parts([])
+
+
+def test_runs_of_another_study_are_refused(study) -> None:
+    # A part identified at other frequencies, or with other methods, cannot be merged: the
+    # accumulator refuses it instead of giving arrays of mismatched lengths.
+    import dataclasses
+
+    out, result = study
+    parts = _chunks(result.settings, out)
+    other_omega = dataclasses.replace(parts[1], omega=parts[1].omega * 1.01)
+    with pytest.raises(ValueError, match="other input frequencies"):
+        StudySummary.from_parts([parts[0], other_omega])
+    one_method = dataclasses.replace(parts[1], methods={"fc": parts[1].methods["fc"]})
+    with pytest.raises(ValueError, match="they are of another study"):
+        StudySummary.from_parts([parts[0], one_method])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from numpy.testing import assert_array_equal
 
 from mlid_env import ENV_ID, RollTrackingEnv, RollTrackingVectorEnv
@@ -66,9 +67,10 @@ def test_vector_autoreset_next_step() -> None:
 
 
 def test_advance_is_step_without_bookkeeping() -> None:
-    # advance() is what step() does to the state; a flight by advance() must equal one by
-    # step() bit for bit (record() flies by advance()), with per-run phases, the error rate
-    # and a washout, and it refuses to run before reset or past the episode.
+    # advance() is what step() does to the state (step() calls it, so this guards the
+    # signals it returns and the refusal past the episode; that the dynamics are those of
+    # the former step() to the bit is guarded by tests/regression's recorded flights), with
+    # per-run phases, the error rate and a washout.
     from mlid_env.motion import Washout
 
     task = TrackingTask(
@@ -89,9 +91,5 @@ def test_advance_is_step_without_bookkeeping() -> None:
         assert_array_equal(obs_a, obs_s)
         for name, value in (("ft", ft), ("fd", fd), ("e", e), ("u", u), ("x", x)):
             assert_array_equal(np.broadcast_to(value, (3,)), info[name])
-    try:
+    with pytest.raises(RuntimeError, match="reset"):
         by_advance.advance(actions[0])
-    except RuntimeError as exc:
-        assert "reset" in str(exc)
-    else:
-        raise AssertionError("advance() past the episode's end must raise")
