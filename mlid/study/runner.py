@@ -49,7 +49,9 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import os
 import re
+import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -146,12 +148,14 @@ def run_studies(
     studies : sequence of (StudySettings, path)
         The studies and their output directories (distinct).
     executor, progress, on_chunk
-        As for :func:`run_study`; one progress bar over every study's chunks.
+        As for :func:`run_study`; one progress bar over every study's chunks. ``on_chunk``
+        is given the chunk's index only, not its study.
 
     Returns
     -------
     list of StudyResult
-        In the order of ``studies``.
+        In the order of ``studies``. Each one's ``wall_seconds`` is the whole batch's (the
+        studies ran side by side; no study has a wall time of its own).
 
     Raises
     ------
@@ -321,8 +325,21 @@ def _warn_failed_runs(chunk: ChunkResult, settings: StudySettings) -> None:
         f"chunk {chunk.index}: {rows.size} of {runs.n_runs} runs failed and are NaN rows "
         f"(counted in the report's summary.json): {listed}{more}",
         StudyWarning,
-        stacklevel=5,
+        stacklevel=_caller_level(),
     )
+
+
+def _caller_level() -> int:
+    """``stacklevel`` that points a warning at the first caller outside ``mlid.study``.
+
+    For the function calling ``warnings.warn``: ``run_study``, ``run_studies`` and the
+    helpers between them are skipped whichever entry point the user called.
+    """
+    here = os.path.dirname(os.path.abspath(__file__))
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.dirname(os.path.abspath(frame.f_code.co_filename)) == here:
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _stored_chunks(chunk_dir: Path, settings: StudySettings, arx_orders: Sequence[int]) -> set[int]:
@@ -348,7 +365,11 @@ def _stored_chunks(chunk_dir: Path, settings: StudySettings, arx_orders: Sequenc
         try:
             read_chunk(path, settings, arx_orders, i)
         except UnreadableChunkError as exc:
-            warnings.warn(f"{exc}; it is deleted and computed again", StudyWarning, stacklevel=3)
+            warnings.warn(
+                f"{exc}; it is deleted and computed again",
+                StudyWarning,
+                stacklevel=_caller_level(),
+            )
             path.unlink()
             continue
         done.add(i)

@@ -141,8 +141,12 @@ def test_study_with_a_failed_run_counts_it(monkeypatch, tmp_path: Path) -> None:
         # one thread: the monkeypatched module is the one the chunks run in
         return run_study(settings, tmp_path, executor=cf.ThreadPoolExecutor(1), progress=False)
 
-    with pytest.warns(StudyWarning, match=rf"chunk 1: 1 of 12 runs failed .*run {failed} \(fc"):
+    with pytest.warns(
+        StudyWarning, match=rf"chunk 1: 1 of 12 runs failed .*run {failed} \(fc"
+    ) as caught:
         result = run()
+    # the warning names the caller's line (here), not a line inside mlid.study
+    assert {w.filename for w in caught if w.category is StudyWarning} == {__file__}
     assert result.runs.failed_by_reason() == {"fc identification": 1}
     summary = write_report(result, tmp_path)
     stored = json.loads((tmp_path / "summary.json").read_text())

@@ -144,9 +144,13 @@ def test_unreadable_bytes_are_told_apart_from_refusals(study, damage, error) -> 
 def test_unreadable_chunk_is_computed_again(study, finished) -> None:
     chunk = _chunk(study, 1)
     chunk.write_bytes(chunk.read_bytes()[:1000])  # a cut copy
-    with pytest.warns(StudyWarning, match=re.escape(str(chunk)) + ".*deleted and computed again"):
+    with pytest.warns(
+        StudyWarning, match=re.escape(str(chunk)) + ".*deleted and computed again"
+    ) as caught:
         result = _run(TINY, study)
     assert result.resumed_chunks == 1
+    # the warning names the caller's line (here), not a line inside mlid.study
+    assert {w.filename for w in caught if w.category is StudyWarning} == {__file__}
     # Chunk 1 draws its remnants from default_rng([seed, 1]): the same numbers, bit for bit.
     first, again = finished[1].runs.to_arrays(), result.runs.to_arrays()
     for k in first:
