@@ -15,6 +15,7 @@ from identification import Episode, PilotModelParameters, crossover_of, hc_frf
 from identification.errors import InputError
 from identification.pilot_model import FIT_PARAMETER_NAMES
 from mlid.cli import main
+from tests.cli_support import refused
 
 
 @pytest.fixture(scope="module")
@@ -29,23 +30,6 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "bad.csv").write_text("t,ft,fd,e,u\n0,0,0,0,0\n0.01,0,0,0,0\n")
     (d / "x.txt").write_text("")
     return d
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], by: str = "mlid") -> str:
-    """Run ``mlid argv``; assert exit status 2 and return stderr.
-
-    ``by="mlid"``: a project error, the one line ``mlid: error: ...``; ``by="argparse"``:
-    argparse's usage and ``error: argument ...``.
-    """
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    if by == "mlid":
-        assert err.startswith("mlid: error: ") and err.count("\n") == 1, err
-    else:
-        assert err.startswith("usage: mlid") and "error: argument" in err, err
-    return err
 
 
 def test_simulate_writes_episodes(tmp_path: Path, capsys) -> None:
@@ -78,12 +62,12 @@ def test_simulate_writes_episodes(tmp_path: Path, capsys) -> None:
 )
 def test_simulate_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match) -> None:
     monkeypatch.chdir(tmp_path)
-    assert re.search(match, _refused(capsys, ["simulate", *argv]))
+    assert re.search(match, refused(capsys, ["simulate", *argv]))
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
 def test_simulate_bad_number(capsys) -> None:
-    err = _refused(capsys, ["simulate", "--runs", "zero", "--out", "x.npz"], "argparse")
+    err = refused(capsys, ["simulate", "--runs", "zero", "--out", "x.npz"], "argparse")
     assert "expected a positive integer; got 'zero'" in err
 
 
@@ -184,14 +168,14 @@ def test_identify_and_fit_pipeline(recorded: Path, tmp_path: Path) -> None:
 def test_identify_fit_bad_input(recorded: Path, monkeypatch, capsys, argv, match) -> None:
     monkeypatch.chdir(recorded)
     before = sorted(recorded.iterdir())
-    assert re.search(match, _refused(capsys, argv))
+    assert re.search(match, refused(capsys, argv))
     assert sorted(recorded.iterdir()) == before  # nothing written
 
 
 def test_bad_numbers_are_refused_by_argparse(capsys) -> None:
     argv = ["identify", "one.csv", "--method", "arx", "--out", "r.json", "--resample-to"]
-    assert "expected a finite number > 0; got '-1'" in _refused(capsys, [*argv, "-1"], "argparse")
-    assert "expected a finite number > 0; got 'nan'" in _refused(capsys, [*argv, "nan"], "argparse")
+    assert "expected a finite number > 0; got '-1'" in refused(capsys, [*argv, "-1"], "argparse")
+    assert "expected a finite number > 0; got 'nan'" in refused(capsys, [*argv, "nan"], "argparse")
 
 
 def test_unreadable_file_is_a_user_error(recorded: Path, monkeypatch, capsys) -> None:
@@ -200,7 +184,7 @@ def test_unreadable_file_is_a_user_error(recorded: Path, monkeypatch, capsys) ->
     # os.access stands in for file permissions, which do not stop root (the CI user here).
     monkeypatch.setattr(os, "access", lambda path, mode: False)
     argv = ["identify", str(recorded / "one.csv"), "--method", "fc", "--out", "r.json"]
-    assert "cannot read the episode file" in _refused(capsys, argv)
+    assert "cannot read the episode file" in refused(capsys, argv)
 
 
 @pytest.mark.slow  # RL training or flights / long simulations: make test-slow
@@ -237,11 +221,11 @@ def test_simulate_agent_and_train_commands(tmp_path: Path) -> None:
 )
 def test_agent_commands_bad_input(tmp_path: Path, monkeypatch, capsys, argv, match) -> None:
     monkeypatch.chdir(tmp_path)
-    assert re.search(match, _refused(capsys, argv))
+    assert re.search(match, refused(capsys, argv))
 
 
 def test_train_bad_choice(capsys) -> None:
-    err = _refused(capsys, ["train", "--algo", "dqn", "--out", "a.zip"], "argparse")
+    err = refused(capsys, ["train", "--algo", "dqn", "--out", "a.zip"], "argparse")
     assert "invalid choice: 'dqn'" in err
 
 
@@ -269,7 +253,7 @@ def test_project_error_from_deep_inside_is_one_line(
 
     monkeypatch.setattr(identification.fourier, "fc_identify", refuse)
     argv = ["identify", str(recorded / "one.csv"), "--method", "fc"]
-    err = _refused(capsys, [*argv, "--out", str(tmp_path / "r.json")])
+    err = refused(capsys, [*argv, "--out", str(tmp_path / "r.json")])
     assert err == "mlid: error: cannot use this recording\n"
 
 

@@ -13,19 +13,7 @@ from identification.design import design_forcing, load_design
 from mlid.cli import main
 from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 from mlid_env.task import TrackingTask
-
-
-def _refused(capsys: pytest.CaptureFixture[str], argv: list[str], by: str = "mlid") -> str:
-    """Run ``mlid argv``; assert exit status 2 and the one-line message; return stderr."""
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    if by == "mlid":
-        assert err.startswith("mlid: error: ") and err.count("\n") == 1, err
-    else:
-        assert err.startswith("usage: mlid") and "error: argument" in err, err
-    return err
+from tests.cli_support import refused
 
 
 def test_design_writes_what_the_api_designs(tmp_path: Path, capsys) -> None:
@@ -70,15 +58,15 @@ def test_design_from_the_papers_harmonics(tmp_path: Path) -> None:
     ],
 )
 def test_design_bad_input(tmp_path: Path, capsys, argv: list[str], match: str) -> None:
-    err = _refused(capsys, ["design", "--out", str(tmp_path / "d.json"), *argv])
+    err = refused(capsys, ["design", "--out", str(tmp_path / "d.json"), *argv])
     assert re.search(match, err), err
     assert not (tmp_path / "d.json").exists()
 
 
 def test_design_bad_arguments(tmp_path: Path, capsys) -> None:
-    err = _refused(
+    err = refused(
         capsys, ["design", "--out", str(tmp_path / "d.json"), "--arx-rate", "x"], "argparse"
     )
     assert "expected 'auto', 'recorded' or a rate > 0" in err
-    err = _refused(capsys, ["design", "--out", str(tmp_path / "d.txt")])
+    err = refused(capsys, ["design", "--out", str(tmp_path / "d.txt")])
     assert "unknown suffix" in err
