@@ -128,16 +128,7 @@ _OPTIONAL = (
 
 
 #: The per-frequency arrays of an estimate (each ``(nf,)`` or ``(runs, nf)``, or ``None``).
-ESTIMATE_ARRAYS = (
-    "Hpe",
-    "Hpx",
-    "std_mag_Hpe",
-    "std_mag_Hpx",
-    "std_phase_Hpe",
-    "std_phase_Hpx",
-    "bias_Hpe",
-    "bias_Hpx",
-)
+ESTIMATE_ARRAYS = ("Hpe", "Hpx", *_OPTIONAL)
 
 
 @dataclass(frozen=True, eq=False)
