@@ -426,6 +426,8 @@ def fc_estimate_covariance(
     from identification.fourier import _fourier_coefficients, _frequency_response
     from identification.input_lines import input_frequencies
 
+    if noise not in ("loop", "neighbours"):
+        raise FourierIdentificationError(f"noise must be 'loop' or 'neighbours'; got {noise!r}")
     st = estimate.settings
     if estimate.method != "fc" or "target_k" not in st:
         raise FourierIdentificationError(
@@ -459,8 +461,6 @@ def fc_estimate_covariance(
             "coefficients give another Hpe, Hpx (pass the window the estimate saw, averaged "
             "where it was averaged)"
         )
-    if noise not in ("loop", "neighbours"):
-        raise FourierIdentificationError(f"noise must be 'loop' or 'neighbours'; got {noise!r}")
     sigma = None
     kc = float(st["Kc"])
     if noise == "neighbours":
