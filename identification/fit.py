@@ -63,10 +63,10 @@ Solvers
 -------
 :func:`fit_pilot_model` fits one estimate with ``scipy.optimize.least_squares`` (trust-region
 reflective, analytic Jacobian, bounds). :func:`fit_pilot_model_batch` fits many runs at once with
-a Levenberg-Marquardt method vectorised in numpy over a ``(runs, 7)`` parameter array
-(:mod:`identification.fit_engine`). Both refine the same starts (a variable-projection grid
-over the delays and the neuromuscular parameters, plus a user start) and so agree to the
-solver tolerance (tested).
+a bounded Levenberg-Marquardt method compiled with numba over a ``(runs, 7)`` parameter array
+(:mod:`identification.fit_engine`, :mod:`identification.fit_kernel`). Both refine the same
+starts (a variable-projection grid over the delays and the neuromuscular parameters, plus a
+user start) and so agree to the solver tolerance (tested).
 
 The crossover model
 -------------------
@@ -224,11 +224,12 @@ def fit_pilot_model_batch(
     tau_v2: float | None = None,
     settings: FitSettings | None = None,
 ) -> PilotModelFitBatch:
-    """Fit the pilot model to many runs at once (vectorised Levenberg-Marquardt).
+    """Fit the pilot model to many runs at once (batched Levenberg-Marquardt, numba).
 
-    The criterion, starts and bound of :func:`fit_pilot_model`, solved for all runs in one set
-    of numpy operations (:mod:`identification.fit_engine`), ``settings.chunk_size`` runs at a
-    time; the two functions agree to the solver tolerance.
+    The criterion, starts and bound of :func:`fit_pilot_model`, solved for all runs in one call
+    (starts in numpy operations over the runs, the refinement in a compiled kernel:
+    :mod:`identification.fit_engine`, :mod:`identification.fit_kernel`),
+    ``settings.chunk_size`` runs at a time; the two functions agree to the solver tolerance.
 
     Parameters
     ----------
@@ -283,7 +284,7 @@ def fit_pilot_model_batch(
         n_iterations=n_it,
         tau_v1=tv1,
         tau_v2=tv2,
-        settings=_record(s, p, "batched Levenberg-Marquardt (numpy)", n_starts),
+        settings=_record(s, p, "batched Levenberg-Marquardt (numba)", n_starts),
         on_bound=s.on_bound(theta),
     )
 

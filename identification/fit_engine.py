@@ -2,8 +2,10 @@ r"""The solver behind :mod:`identification.fit`: residuals, Jacobians, starts, b
 
 Everything here works on a :class:`FitProblem` (estimates and weights of ``R`` runs at ``nf``
 frequencies) and on parameter arrays of shape ``(P, 7)`` whose row ``i`` belongs to run
-``rows[i]``, so that many runs and many starts per run are solved in one set of numpy
-operations. The model itself is :func:`identification.pilot_model.pilot_model_frf`; the
+``rows[i]``, so that many runs and many starts per run are solved in one call: the residuals,
+Jacobians and starts in numpy operations over all rows, the Levenberg-Marquardt refinement in
+a compiled kernel that solves one row after another (:mod:`identification.fit_kernel`). The
+model itself is :func:`identification.pilot_model.pilot_model_frf`; the
 criterion, the CRLB and the public entry points are documented in :mod:`identification.fit`.
 
 Starts (variable projection on a grid)
@@ -19,7 +21,10 @@ Levenberg-Marquardt, batched
 ----------------------------
 Marquardt's diagonal scaling of the Gauss-Newton matrix ``J^T J``; bounds by projection:
 steps are clipped to the box and parameters on a bound whose gradient points out of the box
-are frozen for that step. Each problem stops on its own relative tolerances.
+are frozen for that step. Each problem stops on its own relative tolerances. The method is
+compiled with numba (:mod:`identification.fit_kernel`, which states every rule): the problems
+are small (7 parameters) and stop after very different numbers of iterations, so plain loops
+over one problem at a time beat array operations over the problems still active.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
+from identification.fit_kernel import lm_kernel
 from identification.fit_settings import FitSettings
 from identification.pilot_model import (
     FIT_PARAMETER_NAMES,
@@ -444,7 +450,11 @@ def select_starts(
 def levenberg_marquardt(
     theta0: NDArray, p: FitProblem, rows: NDArray, tv1: float, tv2: float, s: FitSettings
 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """Vectorised bounded Levenberg-Marquardt over problems ``rows`` of ``p``.
+    """Bounded Levenberg-Marquardt over problems ``rows`` of ``p`` (the compiled kernel).
+
+    Every problem is refined on its own by :func:`identification.fit_kernel.lm_kernel`
+    (Marquardt's scaling, bounds by projection and freezing, the stopping rules: see that
+    module).
 
     Parameters
     ----------
@@ -460,65 +470,9 @@ def levenberg_marquardt(
     theta : ndarray, shape (P, 7)
     chi2 : ndarray, shape (P,)
     converged : ndarray of bool, shape (P,)
-        Stopped on a tolerance (or on a rejected step below ``xtol``), not on ``max_iter``.
+        Stopped on a tolerance (or on a rejected step below ``xtol``), not on ``max_iter``,
+        a non-finite start cost or a damped system that cannot be solved.
     iterations : ndarray of int, shape (P,)
     """
-    lo, hi = s.lower, s.upper
-    theta = np.clip(theta0, lo, hi)
-    P = theta.shape[0]
-    cost = chi_square(theta, p, rows, tv1, tv2)
-    lam = np.full(P, 1e-3)
-    converged = np.zeros(P, dtype=bool)
-    n_it = np.zeros(P, dtype=np.int64)
-    active = np.isfinite(cost)
-    eye = np.eye(_NP)
-    tiny = np.finfo(float).tiny
-    for _ in range(s.max_iter):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        th, c, rw = theta[idx], cost[idx], rows[idx]
-        A, g = normal_equations(th, p, rw, tv1, tv2)
-        frozen = ((th <= lo) & (g > 0)) | ((th >= hi) & (g < 0))
-        dA = np.einsum("pii->pi", A)
-        dA = np.maximum(dA, 1e-12 * dA.max(axis=1, keepdims=True) + tiny)
-        keep = ~frozen
-        Am = A * keep[:, :, None] * keep[:, None, :] + eye * frozen[:, :, None]
-        gm = np.where(frozen, 0.0, g)
-        n_it[idx] += 1
-        pending = np.ones(idx.size, dtype=bool)
-        new_th = th.copy()
-        new_c = c.copy()
-        step = np.zeros_like(th)
-        # raise the damping until a step lowers the cost (at most 30 tries)
-        for _inner in range(30):
-            k = np.flatnonzero(pending)
-            if k.size == 0:
-                break
-            N = Am[k] + (lam[idx[k]][:, None] * dA[k] * keep[k])[:, :, None] * eye
-            delta = np.linalg.solve(N, -gm[k][..., None])[..., 0]
-            trial = np.clip(th[k] + delta, lo, hi)
-            ct = chi_square(trial, p, rw[k], tv1, tv2)
-            ok = np.isfinite(ct) & (ct <= c[k])
-            acc = k[ok]
-            new_th[acc], new_c[acc], step[acc] = trial[ok], ct[ok], trial[ok] - th[acc]
-            lam[idx[acc]] = np.maximum(lam[idx[acc]] / 3.0, 1e-12)
-            rej = k[~ok]
-            lam[idx[rej]] *= 4.0
-            # a rejected step that has shrunk below xtol: no descent left, a minimum
-            small = np.all(np.abs(trial[~ok] - th[rej]) <= s.xtol * (np.abs(th[rej]) + s.xtol), 1)
-            stuck = rej[small | (lam[idx[rej]] > 1e16)]
-            converged[idx[stuck]] = True
-            pending[stuck] = False
-            pending[acc] = False
-        theta[idx], cost[idx] = new_th, new_c
-        moved = ~pending
-        done = moved & (
-            ((c - new_c) <= s.ftol * c)
-            | np.all(np.abs(step) <= s.xtol * (np.abs(new_th) + s.xtol), axis=1)
-            | (new_c <= 1e-30)
-        )
-        converged[idx[done]] = True
-        active[idx[done]] = False
-        active[idx[converged[idx]]] = False
-    return theta, cost, converged, n_it
+    data = (p.omega, p.y_pe, p.y_px, p.w_pe, p.w_px)
+    return lm_kernel(theta0, *data, rows, tv1, tv2, s.lower, s.upper, s.max_iter, s.ftol, s.xtol)

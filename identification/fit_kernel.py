@@ -1,0 +1,399 @@
+r"""The bounded Levenberg-Marquardt method of the batched pilot-model fit, compiled with numba.
+
+:func:`lm_kernel` refines ``P`` parameter rows of the seven-parameter pilot model (Fig. 5,
+Table 1) against the estimates of their runs, one problem after another in compiled loops:
+each problem is small (7 parameters, ``nf`` frequencies, two responses), so the batch is
+solved fastest without array operations whose per-call overhead dominates. The criterion is
+the ``chi^2`` of :mod:`identification.fit` (weighted complex errors of ``Hpe`` and ``Hpx``);
+the model and its derivatives are those of
+:func:`identification.fit_engine.pilot_model_jacobian` (Eqs. (19), (20)), written out per
+frequency.
+
+The method, per problem
+-----------------------
+Start: ``theta`` clipped to the box ``[lo, hi]``, damping ``lam = 1e-3``. A start of
+non-finite cost is not refined (``converged`` False, 0 iterations). Each iteration (at most
+``max_iter``, each counted in ``n_it``):
+
+1. ``A = J^T J`` and ``g = J^T r`` (Gauss-Newton matrix and gradient of ``chi^2 / 2``).
+2. A parameter on a bound whose gradient points out of the box (``theta <= lo`` and
+   ``g > 0``, or ``theta >= hi`` and ``g < 0``) is frozen for this iteration: its row and
+   column of ``A`` are replaced by those of the identity, its gradient by 0.
+3. Marquardt's scaling ``d = max(diag A, 1e-12 max(diag A) + tiny)`` (``tiny`` the smallest
+   normal double, so that a parameter without influence still gets a positive damping).
+4. Up to 30 tries: solve ``(A + lam diag(d)) delta = -g`` (free parameters), clip
+   ``theta + delta`` to the box; a trial of finite cost not above the current one is accepted
+   and ``lam = max(lam / 3, 1e-12)``; otherwise ``lam = 4 lam``, and a rejected step that
+   has shrunk below ``xtol`` (``|delta_i| <= xtol (|theta_i| + xtol)`` for all ``i``) or a
+   damping above 1e16 leaves no descent: the problem has converged where it is.
+5. After an accepted step the problem has converged when the cost fell by at most
+   ``ftol`` of itself, when the step was below ``xtol`` (as in 4) or when the cost is at most
+   1e-30 (an exact fit).
+
+Thirty rejected tries without either outcome end the iteration only; the next one starts
+with the damping reached (``4^30`` times larger).
+
+A damped system that cannot be solved
+-------------------------------------
+The system is solved by Gaussian elimination with partial pivoting. In exact arithmetic it
+is positive definite (``A`` is positive semidefinite, the damping positive), so it fails
+only when its entries are not finite (an overflow of ``J^T J``: weights near 1e154 or more)
+or a pivot is exactly zero. Then the problem stops at its last accepted parameters with
+``converged`` False (the numpy version this kernel replaced let ``numpy.linalg.solve`` raise
+``LinAlgError`` for the whole batch on a zero pivot, and counted non-finite systems as
+converged once their damping passed 1e16).
+
+Compilation
+-----------
+The kernel is compiled on its first call and cached next to this module (numba's
+``cache=True``; ``NUMBA_CACHE_DIR`` moves the cache). A process forked after the first call
+inherits the compiled code; any other process loads it from the cache. Every array is passed
+as C-contiguous, writeable float64, complex128 or int64 so that one compiled version serves
+every call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from identification.errors import InputError
+
+__all__ = ["lm_kernel"]
+
+_NP = 7
+#: Damping tries per iteration, start damping, its floor and the damping that ends a problem.
+_TRIES = 30
+_LAM0 = 1e-3
+_LAM_MIN = 1e-12
+_LAM_STUCK = 1e16
+#: Smallest normal double: the absolute floor of Marquardt's scaling.
+_TINY = float(np.finfo(float).tiny)
+#: A cost at or below this is an exact fit.
+_COST_ZERO = 1e-30
+
+
+# ============================================================================= the model
+@numba.njit(cache=True)
+def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px):
+    """``chi^2`` of parameters ``th`` (7,) against one run (``y_*``, ``w_*`` of shape (nf,)).
+
+    The products are in the order of :func:`identification.pilot_model.pilot_model_frf`.
+    """
+    Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
+    total = 0.0
+    for k in range(omega.size):
+        jw = complex(0.0, omega[k])
+        hnm = wn * wn / (wn * wn + 2.0 * z * wn * jw + jw * jw)
+        hpe = Kv * (1.0 + tvl * jw) * np.exp(-jw * tv) * hnm
+        hpx = Km * (jw * jw) * hv[k] * np.exp(-jw * tm) * hnm
+        epe = (hpe - y_pe[k]) * w_pe[k]
+        epx = (hpx - y_px[k]) * w_px[k]
+        total += epe.real**2 + epe.imag**2 + epx.real**2 + epx.imag**2
+    return total
+
+
+@numba.njit(cache=True)
+def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g):
+    """``A = J^T J`` (7, 7) and ``g = J^T r`` (7,) of one problem, written into ``A``, ``g``.
+
+    ``gv`` is ``(j omega)^2 Hv`` per frequency; the derivatives are those of
+    ``identification.fit_engine._jacobian_blocks`` (``Hpe`` depends on columns 0, 1, 2, 5, 6,
+    ``Hpx`` on 3, 4, 5, 6).
+    """
+    Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
+    A[:, :] = 0.0
+    g[:] = 0.0
+    jpe = np.empty(5, dtype=np.complex128)
+    jpx = np.empty(4, dtype=np.complex128)
+    pe_cols = (0, 1, 2, 5, 6)
+    px_cols = (3, 4, 5, 6)
+    for k in range(omega.size):
+        jw = complex(0.0, omega[k])
+        den = wn * wn + 2.0 * z * wn * jw + jw * jw  # the denominator D of Eq. (20)
+        hnm = wn * wn / den
+        dln_z = -2.0 * wn * jw / den
+        dln_wn = 2.0 / wn - (2.0 * wn + 2.0 * z * jw) / den
+        epe = np.exp(-jw * tv) * hnm
+        base_pe = (1.0 + tvl * jw) * epe
+        hpe = Kv * base_pe
+        gpx = gv[k] * np.exp(-jw * tm) * hnm
+        hpx = Km * gpx
+        jpe[0], jpe[1], jpe[2] = base_pe, Kv * jw * epe, -jw * hpe
+        jpe[3], jpe[4] = hpe * dln_z, hpe * dln_wn
+        jpx[0], jpx[1], jpx[2], jpx[3] = gpx, -jw * hpx, hpx * dln_z, hpx * dln_wn
+        _accumulate(A, g, jpe, pe_cols, (hpe - y_pe[k]) * w_pe[k], w_pe[k])
+        _accumulate(A, g, jpx, px_cols, (hpx - y_px[k]) * w_px[k], w_px[k])
+
+
+@numba.njit(cache=True)
+def _accumulate(A, g, jac, cols, e, w):
+    """Add one frequency's ``Re(dH^H dH) w^2`` to ``A`` and ``Re(dH^H e) w`` to ``g``.
+
+    ``jac`` is overwritten with ``jac w``; ``A`` gets both triangles (it is symmetric term by
+    term).
+    """
+    n = len(cols)
+    for a in range(n):
+        jac[a] = jac[a] * w
+    for a in range(n):
+        ja = jac[a]
+        g[cols[a]] += ja.real * e.real + ja.imag * e.imag
+        for b in range(a, n):
+            jb = jac[b]
+            v = ja.real * jb.real + ja.imag * jb.imag
+            A[cols[a], cols[b]] += v
+            if b != a:
+                A[cols[b], cols[a]] += v
+
+
+# ========================================================================== the 7x7 solve
+@numba.njit(cache=True)
+def _solve(N, b, x):
+    """Solve ``N x = b`` by Gaussian elimination with partial pivoting (``N``, ``b`` destroyed).
+
+    Returns
+    -------
+    bool
+        ``False`` where a pivot is zero or not finite or ``x`` is not finite (``x`` then
+        undefined): the system cannot be solved.
+    """
+    n = b.size
+    for j in range(n):
+        p = j
+        best = abs(N[j, j])
+        for i in range(j + 1, n):
+            if abs(N[i, j]) > best:
+                best = abs(N[i, j])
+                p = i
+        if not (best > 0.0 and math.isfinite(best)):
+            return False
+        if p != j:
+            for c in range(n):
+                N[j, c], N[p, c] = N[p, c], N[j, c]
+            b[j], b[p] = b[p], b[j]
+        for i in range(j + 1, n):
+            f = N[i, j] / N[j, j]
+            for c in range(j + 1, n):
+                N[i, c] -= f * N[j, c]
+            b[i] -= f * b[j]
+    for j in range(n - 1, -1, -1):
+        s = b[j]
+        for c in range(j + 1, n):
+            s -= N[j, c] * x[c]
+        x[j] = s / N[j, j]
+        if not math.isfinite(x[j]):
+            return False
+    return True
+
+
+# ======================================================================== one LM problem
+@numba.njit(cache=True)
+def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial):
+    """Steps 2-4 of the method for one iteration: up to 30 damped tries from ``th``.
+
+    ``run`` is ``(omega, hv, y_pe, y_px, w_pe, w_px)`` of the problem's run. Writes an
+    accepted trial into ``trial``.
+
+    Returns
+    -------
+    outcome : int
+        1 a step was accepted (cost in ``new_cost``), 2 no descent is left (converged),
+        3 the damped system cannot be solved, 0 thirty tries were rejected.
+    new_cost, lam : float
+        The accepted trial's cost (else ``cost``) and the damping reached.
+    """
+    omega, hv, y_pe, y_px, w_pe, w_px = run
+    keep = np.empty(_NP, dtype=np.bool_)
+    d = np.empty(_NP)
+    dmax = -np.inf
+    for i in range(_NP):
+        keep[i] = not ((th[i] <= lo[i] and g[i] > 0.0) or (th[i] >= hi[i] and g[i] < 0.0))
+        dmax = max(dmax, A[i, i])
+    for i in range(_NP):
+        d[i] = max(A[i, i], 1e-12 * dmax + _TINY)
+    N = np.empty((_NP, _NP))
+    rhs = np.empty(_NP)
+    delta = np.empty(_NP)
+    for _ in range(_TRIES):
+        for a in range(_NP):
+            for b in range(_NP):
+                N[a, b] = A[a, b] if keep[a] and keep[b] else 0.0
+            N[a, a] = A[a, a] + lam * d[a] if keep[a] else 1.0
+            rhs[a] = -g[a] if keep[a] else 0.0
+        if not _solve(N, rhs, delta):
+            return 3, cost, lam
+        small = True
+        for i in range(_NP):
+            trial[i] = min(max(th[i] + delta[i], lo[i]), hi[i])
+            small = small and abs(trial[i] - th[i]) <= xtol * (abs(th[i]) + xtol)
+        ct = _chi2(trial, omega, hv, y_pe, y_px, w_pe, w_px)
+        if math.isfinite(ct) and ct <= cost:
+            return 1, ct, max(lam / 3.0, _LAM_MIN)
+        lam *= 4.0
+        if small or lam > _LAM_STUCK:
+            return 2, cost, lam
+    return 0, cost, lam
+
+
+@numba.njit(cache=True)
+def _fit_one(th, omega, hv, gv, y_pe, y_px, w_pe, w_px, lo, hi, max_iter, ftol, xtol):
+    """Refine one problem in place (``th``, (7,), within the box); the method of the module.
+
+    Returns
+    -------
+    cost : float
+    converged : bool
+    n_it : int
+    """
+    run = (omega, hv, y_pe, y_px, w_pe, w_px)
+    cost = _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px)
+    if not math.isfinite(cost):
+        return cost, False, 0
+    A = np.empty((_NP, _NP))
+    g = np.empty(_NP)
+    trial = np.empty(_NP)
+    lam = _LAM0
+    for it in range(max_iter):
+        _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g)
+        outcome, new_cost, lam = _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial)
+        if outcome == 2:
+            return cost, True, it + 1
+        if outcome == 3:
+            return cost, False, it + 1
+        if outcome == 0:
+            continue
+        small = True
+        for i in range(_NP):
+            small = small and abs(trial[i] - th[i]) <= xtol * (abs(trial[i]) + xtol)
+            th[i] = trial[i]
+        done = (cost - new_cost) <= ftol * cost or small or new_cost <= _COST_ZERO
+        cost = new_cost
+        if done:
+            return cost, True, it + 1
+    return cost, False, max_iter
+
+
+@numba.njit(cache=True)
+def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_iter, ftol, xtol):
+    """Every problem of the batch in turn (``theta`` refined in place)."""
+    P = theta.shape[0]
+    cost = np.empty(P)
+    converged = np.zeros(P, dtype=np.bool_)
+    n_it = np.zeros(P, dtype=np.int64)
+    nf = omega.size
+    hv = np.empty(nf, dtype=np.complex128)  # Hv of Eq. (19)
+    gv = np.empty(nf, dtype=np.complex128)  # (j omega)^2 Hv
+    for k in range(nf):
+        jw = complex(0.0, omega[k])
+        hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+        gv[k] = jw * jw * (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+    for i in range(P):
+        r = rows[i]
+        th = theta[i]
+        for j in range(_NP):
+            th[j] = min(max(th[j], lo[j]), hi[j])
+        cost[i], converged[i], n_it[i] = _fit_one(
+            th, omega, hv, gv, y_pe[r], y_px[r], w_pe[r], w_px[r], lo, hi, max_iter, ftol, xtol
+        )
+    return cost, converged, n_it
+
+
+# ============================================================================ entry point
+def _array(value: ArrayLike, dtype: type, name: str, ndim: int) -> NDArray:
+    """``value`` as a C-contiguous writeable array of ``dtype`` with ``ndim`` axes."""
+    arr = np.require(np.asarray(value, dtype=dtype), dtype, ("C", "W", "A"))
+    if arr.ndim != ndim:
+        raise InputError(f"{name} must have {ndim} axes; got shape {arr.shape}")
+    return arr
+
+
+def lm_kernel(
+    theta0: ArrayLike,
+    omega: ArrayLike,
+    y_pe: ArrayLike,
+    y_px: ArrayLike,
+    w_pe: ArrayLike,
+    w_px: ArrayLike,
+    rows: ArrayLike,
+    tv1: float,
+    tv2: float,
+    lo: ArrayLike,
+    hi: ArrayLike,
+    max_iter: int,
+    ftol: float,
+    xtol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64]]:
+    """Bounded Levenberg-Marquardt refinement of ``P`` pilot-model problems (module notes).
+
+    Parameters
+    ----------
+    theta0 : array_like, shape (P, 7)
+        Starts in ``FIT_PARAMETER_NAMES`` order (clipped to the bounds; not modified).
+    omega : array_like, shape (nf,)
+        Frequencies [rad/s].
+    y_pe, y_px : array_like of complex, shape (R, nf)
+        Estimated ``Hpe``, ``Hpx`` of ``R`` runs [control unit / rad].
+    w_pe, w_px : array_like, shape (R, nf)
+        Weights ``1 / sigma_|H|`` of the residuals.
+    rows : array_like of int, shape (P,)
+        Run (row of ``y_*``, ``w_*``) of each problem, in ``[0, R)``.
+    tv1, tv2 : float
+        Held vestibular time constants [s], Eq. (19).
+    lo, hi : array_like, shape (7,)
+        Bounds.
+    max_iter : int
+        Iterations per problem, at least 1.
+    ftol, xtol : float
+        Relative tolerances on the cost decrease and on the step.
+
+    Returns
+    -------
+    theta : ndarray, shape (P, 7)
+    cost : ndarray, shape (P,)
+        ``chi^2`` at ``theta`` [-].
+    converged : ndarray of bool, shape (P,)
+        Stopped on a tolerance or with no descent left; not on ``max_iter``, a non-finite
+        start cost or a system that cannot be solved.
+    n_it : ndarray of int64, shape (P,)
+        Iterations done (0 for a start of non-finite cost).
+
+    Raises
+    ------
+    InputError
+        For arrays of other shapes, rows outside ``[0, R)`` or ``max_iter < 1``.
+    """
+    theta = np.array(theta0, dtype=np.float64, order="C", copy=True)
+    if theta.ndim != 2 or theta.shape[1] != _NP:
+        raise InputError(f"theta0 must have shape (P, {_NP}); got {theta.shape}")
+    om = _array(omega, np.float64, "omega", 1)
+    ys = [_array(v, np.complex128, n, 2) for n, v in (("y_pe", y_pe), ("y_px", y_px))]
+    ws = [_array(v, np.float64, n, 2) for n, v in (("w_pe", w_pe), ("w_px", w_px))]
+    for name, arr in zip(("y_pe", "y_px", "w_pe", "w_px"), ys + ws, strict=True):
+        if arr.shape != (ys[0].shape[0], om.size):
+            raise InputError(f"{name} must have shape (R, nf = {om.size}); got {arr.shape}")
+    rw = _array(rows, np.int64, "rows", 1)
+    if rw.shape != (theta.shape[0],) or (rw.size and (rw.min() < 0 or rw.max() >= ys[0].shape[0])):
+        raise InputError(f"rows must be {theta.shape[0]} run indices in [0, {ys[0].shape[0]})")
+    bounds = [_array(v, np.float64, n, 1) for n, v in (("lo", lo), ("hi", hi))]
+    if any(b.shape != (_NP,) for b in bounds):
+        raise InputError(f"lo and hi must have shape ({_NP},)")
+    if int(max_iter) < 1:
+        raise InputError(f"max_iter must be at least 1; got {max_iter}")
+    cost, converged, n_it = _lm_batch(
+        theta,
+        om,
+        *ys,
+        *ws,
+        rw,
+        float(tv1),
+        float(tv2),
+        *bounds,
+        int(max_iter),
+        float(ftol),
+        float(xtol),
+    )
+    return theta, cost, converged, n_it
