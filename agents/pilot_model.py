@@ -203,6 +203,15 @@ class PilotModelPilot:
                 raise ValueError(f"remnant must have shape (steps, {b}); got {n.shape}")
             self._remnant = np.ascontiguousarray(n)
 
+    @property
+    def remnant(self) -> NDArray[np.float64] | None:
+        """The remnant ``(steps, num_envs)`` given to :meth:`reset` [control unit], or ``None``."""
+        return self._remnant
+
+    def at_rest(self) -> bool:
+        """Whether no step has been taken since construction or :meth:`reset` (zero state)."""
+        return self._k == 0
+
     def control(self, obs: ArrayLike) -> NDArray[np.float64]:
         """Control signal ``u`` [control unit] for the observation(s) of one step.
 

@@ -1,8 +1,10 @@
 """Fly pilots through the roll-tracking environment and record :class:`Episode` objects.
 
-:func:`record` flies any policy through the native vector environment and keeps the
-measurement window. :func:`simulate_pilot_model` is the Monte Carlo workhorse for the pilot
-model (Sec. V.A of the seed paper), built on two facts of the linear loop:
+:func:`record` (:mod:`agents.recording`) flies any policy through the native vector
+environment and keeps the measurement window; a pilot model in the paper's kind of task is
+flown by one compiled loop (:mod:`agents.loop_kernel`). :func:`simulate_pilot_model` is the
+Monte Carlo workhorse for the pilot model (Sec. V.A of the seed paper), built on two facts of
+the linear loop:
 
 * **Periodic steady state.** The slowest closed-loop mode decays slowly: its time constant
   ``T`` (:func:`agents.closed_loop.slowest_time_constant`; 5.86 s for Table 1, set by the
@@ -36,7 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -45,14 +47,12 @@ from numpy.typing import NDArray
 
 from agents.closed_loop import slowest_time_constant
 from agents.pilot_model import PilotModelPilot
+from agents.recording import fly, record
 from agents.remnant import remnant_filter, unit_remnant
 from identification.episode import SIGNALS, Episode
 from identification.errors import InputError
-from identification.multisine import Multisine
 from identification.pilot_model import PilotModelParameters
-from mlid_env.roll_tracking import check_action
 from mlid_env.task import TrackingTask
-from mlid_env.vector import RollTrackingVectorEnv
 
 __all__ = [
     "LEAD_TIME_STEP",
@@ -83,83 +83,6 @@ _IMPULSE_TIME_CONSTANTS = 10.0
 
 class RemnantRatioError(InputError):
     """The requested remnant power ratio cannot be reached in this loop."""
-
-
-def _window_multisine(ms: Multisine, t0: float) -> Multisine:
-    """``ms`` re-expressed with the measurement window's time origin at absolute time ``t0``."""
-    return ms.with_phase(np.mod(ms.phase + ms.omega * t0, 2 * np.pi))
-
-
-def _fly(
-    task: TrackingTask,
-    policy: Callable[[NDArray[np.float64]], Any],
-    runs: int,
-    *,
-    seed: int | None = None,
-    reset: Callable[[], None] | None = None,
-    names: tuple[str, ...] = SIGNALS,
-) -> dict[str, NDArray[np.float64]]:
-    """Fly ``runs`` runs; the window's ``names`` time-major, ``(samples, runs)`` C-contiguous."""
-    env = RollTrackingVectorEnv(runs, task=task)
-    obs, _ = env.reset(seed=seed)
-    if reset is not None:
-        reset()
-    n0, nm = task.run_in_steps, task.measurement_steps
-    # One row per step; episodes get (runs, samples) views (no copy: fresh memory is costly).
-    rows = {name: np.empty((nm, runs)) for name in names}
-    where = {name: SIGNALS.index(name) for name in names}
-    # env.advance: step()'s dynamics to the bit, without its rewards and info dicts.
-    for j in range(-n0, nm):
-        obs, signals = env.advance(check_action(policy(obs), (runs, 1)))
-        if j >= 0:
-            for name, i in where.items():
-                rows[name][j] = signals[i]
-    return rows
-
-
-def record(
-    task: TrackingTask,
-    policy: Callable[[NDArray[np.float64]], Any],
-    runs: int,
-    *,
-    seed: int | None = None,
-    reset: Callable[[], None] | None = None,
-    keep_n: NDArray[np.float64] | None = None,
-    metadata: dict[str, Any] | None = None,
-) -> Episode:
-    """Fly ``policy`` for ``runs`` runs in one vector env and record the measurement window.
-
-    Parameters
-    ----------
-    task : TrackingTask
-        The condition to fly.
-    policy : callable
-        Maps observations ``(runs, n_obs)`` to actions ``(runs, 1)`` in [-1, 1].
-    runs : int
-        Number of runs flown at once.
-    seed : int, optional
-        Seed of the environment's reset (random phases, if enabled).
-    reset : callable, optional
-        Called after the environment's reset, e.g. to reset a stateful policy.
-    keep_n : ndarray, optional
-        Remnant ``(total_steps, runs)`` to store in the episode (measurement window).
-    metadata : dict, optional
-        Provenance stored in the episode.
-    """
-    n0, nm = task.run_in_steps, task.measurement_steps
-    rows = _fly(task, policy, runs, seed=seed, reset=reset)
-    out = {name: rows[name].T for name in SIGNALS}
-    if keep_n is not None:
-        out["n"] = keep_n[n0 : n0 + nm].T
-    t0 = n0 * task.dt
-    return Episode(
-        t=task.dt * np.arange(nm),
-        dt=task.dt,
-        target=_window_multisine(task.target_forcing, t0),
-        disturbance=_window_multisine(task.disturbance_forcing, t0),
-        metadata=metadata or {},
-        **out,
-    )
 
 
 def _round_up(t: float, step: float = LEAD_TIME_STEP) -> float:
@@ -541,7 +464,7 @@ def iter_pilot_model_chunks(
             continue
         n0 = unit_remnant(rng, b, quiet.total_steps, task.dt)
         pilot = _pilot(params, task, b)
-        rows = _fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
+        rows = fly(quiet, pilot, b, reset=lambda p=pilot, n=n0: p.reset(n), names=("e", "u", "x"))
         rows["n"] = n0[quiet.run_in_steps : quiet.run_in_steps + nm]
         if g_common is None:
             g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
