@@ -1,27 +1,26 @@
-"""Integer-factor FIR decimation as one matrix product (the fast path of the resampling).
+"""Integer-factor FIR decimation by one compiled loop (the fast path of the resampling).
 
 ``scipy.signal.resample_poly(x, 1, down, window=...)`` filters ``x`` with a linear-phase FIR
 ``h`` of ``2 half_len + 1`` taps (zeros assumed beyond both ends) and keeps every ``down``-th
-output, centred: ``y[i] = sum_j h[j] x[i down + half_len - j]``. Its polyphase loop
-(``upfirdn``) is compiled but not vectorised over runs; for the many runs of a Monte Carlo
-chunk it was the largest part of the ARX stage (0.82 s of 1.31 s per 1,000 runs of the
-paper's 100 Hz, 81.92 s windows decimated to 10 Hz).
+output, centred:
 
-Here the padded signal is cut into blocks of ``down`` samples, ``xb[b, p] = x_pad[b down +
-p]``, so that with the reversed taps split the same way, ``g[q, p] = h[::-1][q down + p]``,
+    ``y[i] = sum_j h[j] x[i down + half_len - j]``.
 
-    ``y[i] = sum_q sum_p xb[i + q, p] g[q, p]``:
-
-one BLAS product ``xb @ g.T`` of shape ``(blocks, Q)`` followed by the sum of its ``Q``
-shifted columns (``Q = ceil(taps / down)``, 21 for 201 taps and ``down = 10``). The result
-equals ``resample_poly``'s to rounding (the sums are taken in another order; tested against
-it to 1e-13 of the signal's size) and takes about 0.10 s instead of 0.34 s per signal of
-1,000 time-major runs of 8192 samples on this project's 2-core machine. Its temporary is
-``21 / down`` times the input's size for scipy's design (2.1x at 100 -> 10 Hz).
+Its polyphase loop (``upfirdn``) is compiled but not vectorised over runs; for the many runs
+of a Monte Carlo chunk it was the largest part of the ARX stage (0.82 s of 1.31 s per 1,000
+runs of the paper's 100 Hz, 81.92 s windows decimated to 10 Hz). Here the sum is one
+compiled (numba) loop over the kept outputs and the taps, with the runs innermost on
+time-major memory (``(samples, runs)``, as simulations record it), so that it runs as vector
+instructions; only the outputs kept are computed. The result equals ``resample_poly``'s to
+rounding (the sum is taken in another order; tested against it to 1e-13 of the signal's
+size). Per signal of 1,000 time-major runs of 8192 samples on this project's 2-core machine:
+about 0.09 s, against 0.16 s for the blocked BLAS product used before and 0.34 s for
+``resample_poly``.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
@@ -58,7 +57,7 @@ def resample_poly_taps(
 def decimate_fir(
     x: NDArray[np.float64], taps: NDArray[np.float64], down: int, axis: int = -1
 ) -> NDArray[np.float64]:
-    """``resample_poly(x, 1, down, axis=axis)`` with the (odd-length) ``taps``, by BLAS.
+    """``resample_poly(x, 1, down, axis=axis)`` with the (odd-length) ``taps``, compiled.
 
     Parameters
     ----------
@@ -92,22 +91,30 @@ def decimate_fir(
     n = x.shape[-1]
     if n < 1:
         raise ValueError("x has no samples along the time axis")
-    half = (h.size - 1) // 2
     n_out = -(-n // down)
-    q = -(-h.size // down)
-    blocks = n_out + q - 1
-    g = np.zeros(q * down)
-    g[: h.size] = h[::-1]
-    g = g.reshape(q, down)
     lead = x.shape[:-1]
-    # Time-major (samples, runs) operands: blocks (b, p, runs) and one small product per
-    # block, runs along the contiguous axis (a copy for run-major input: cheaper than the
-    # skinny product (runs blocks, down) @ (down, Q) it would take otherwise).
-    xt = x.reshape(-1, n).T
-    pad = np.zeros((blocks * down, xt.shape[1]))
-    pad[half : half + n] = xt[: blocks * down - half]
-    full = np.matmul(g, pad.reshape(blocks, down, -1))  # (blocks, Q, runs)
-    y = full[:n_out, 0].copy()
-    for k in range(1, q):
-        y += full[k : k + n_out, k]
+    # Time-major (samples, runs): a free view for the runs of a simulation, else a copy.
+    xt = np.ascontiguousarray(x.reshape(-1, n).T)
+    y = np.empty((n_out, xt.shape[1]))
+    _fir_decimate(xt, np.ascontiguousarray(h), int(down), y)
     return np.moveaxis(y.T.reshape(*lead, n_out), -1, axis)
+
+
+@numba.njit(cache=True, nogil=True)
+def _fir_decimate(
+    x: NDArray[np.float64], h: NDArray[np.float64], down: int, out: NDArray[np.float64]
+) -> None:
+    """``out[i] = sum_j h[j] x[i down + half - j]`` over the taps inside the record (time-major)."""
+    n, runs = x.shape
+    half = (h.size - 1) // 2
+    for i in range(out.shape[0]):
+        c = i * down + half
+        j0 = max(0, c - (n - 1))
+        j1 = min(h.size - 1, c)
+        for r in range(runs):
+            out[i, r] = 0.0
+        for j in range(j0, j1 + 1):
+            hj = h[j]
+            row = x[c - j]
+            for r in range(runs):
+                out[i, r] += hj * row[r]
