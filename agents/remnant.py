@@ -9,6 +9,7 @@ scale does not matter: the simulation scales each run's remnant so that
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
@@ -64,4 +65,31 @@ def unit_remnant(
     warm = round(_WARMUP / dt)
     b, a = remnant_filter(dt)
     nw = rng.standard_normal((samples + warm, runs))
-    return scipy.signal.lfilter(b, a, nw, axis=0)[warm:]
+    out = np.empty_like(nw)
+    m = max(b.size, a.size)
+    b, a = np.pad(b, (0, m - b.size)) / a[0], np.pad(a, (0, m - a.size)) / a[0]
+    _lfilter_time_major(b, a, nw, out)
+    return out[warm:]
+
+
+@numba.njit(cache=True, nogil=True)
+def _lfilter_time_major(
+    b: NDArray[np.float64], a: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64]
+) -> None:
+    """``scipy.signal.lfilter(b, a, x, axis=0)`` from rest, ``len(b) == len(a)``, ``a[0] = 1``.
+
+    scipy's direct form II transposed, operation for operation (``y = z_0 + b_0 x``,
+    ``z_i = z_{i+1} + b_{i+1} x - a_{i+1} y``), with the runs innermost on the time-major
+    ``(samples, runs)`` array, where scipy's loop along axis 0 strides across memory (0.34 s
+    for 12,000 samples of 1,000 runs; here about 0.03 s).
+    """
+    n, runs = x.shape
+    m = b.size - 1
+    z = np.zeros((m + 1, runs))  # z[m] stays 0: the last state's update has no z_{m}
+    for k in range(n):
+        for r in range(runs):
+            xk = x[k, r]
+            yk = z[0, r] + b[0] * xk
+            for i in range(m):
+                z[i, r] = z[i + 1, r] + xk * b[i + 1] - yk * a[i + 1]
+            y[k, r] = yk

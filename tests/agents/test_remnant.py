@@ -36,3 +36,15 @@ def test_zoh_filter_follows_eq_21() -> None:
     # DC gain of Eq. (21): 0.2, which the ZOH equivalent keeps exactly. sum(a) ~ 1.7e-4 is a
     # difference of numbers near 1, so rounding leaves ~1e-12 relative: 1e-9.
     assert_allclose(np.sum(b) / np.sum(a), 0.2, rtol=1e-9)
+
+
+def test_unit_remnant_is_scipys_lfilter_bit_for_bit() -> None:
+    # The compiled filter runs scipy's direct form II transposed operation for operation, so
+    # the remnant equals scipy.signal.lfilter's of the same white noise exactly.
+    from agents.remnant import _WARMUP
+
+    dt, runs, samples = 0.01, 5, 3000
+    got = unit_remnant(np.random.default_rng(11), runs, samples, dt)
+    nw = np.random.default_rng(11).standard_normal((samples + round(_WARMUP / dt), runs))
+    ref = scipy.signal.lfilter(*remnant_filter(dt), nw, axis=0)[-samples:]
+    np.testing.assert_array_equal(got, ref)
