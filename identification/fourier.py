@@ -178,7 +178,13 @@ def dft_coefficients(
 
 
 def _dft(x: NDArray[np.float64], kk: NDArray[np.int64], method: str) -> NDArray[np.complex128]:
-    """:func:`dft_coefficients` on checked input."""
+    """:func:`dft_coefficients` on checked input.
+
+    Rows that are one row broadcast (stride 0, e.g. the forcing functions shared by every run
+    of a simulation) are transformed once.
+    """
+    if x.ndim == 2 and x.shape[0] > 1 and x.strides[0] == 0:
+        return np.repeat(_dft(x[:1], kk, method), x.shape[0], axis=0)
     n = x.shape[-1]
     if method == "auto":
         method = "matmul" if kk.size <= 2 * np.log2(n) else "rfft"

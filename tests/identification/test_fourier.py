@@ -193,6 +193,18 @@ def test_dft_methods_agree_with_numpy(shape: tuple[int, ...]) -> None:
         assert_allclose(dft_coefficients(x, k, method=method), ref, atol=1e-11 * np.abs(ref).max())
 
 
+def test_dft_of_a_broadcast_row_is_that_rows_for_every_run() -> None:
+    # A row shared by every run (a broadcast view, as the simulated forcing functions are)
+    # is transformed once; each run gets the row's coefficients (numpy's FFT: the reference).
+    row = np.random.default_rng(1).standard_normal(N)
+    k = np.array([5, 6, 211])
+    ref = np.fft.rfft(row)[k]
+    for method in ("matmul", "rfft"):
+        got = dft_coefficients(np.broadcast_to(row, (4, N)), k, method=method)
+        assert got.shape == (4, k.size) and got.flags.writeable
+        assert_allclose(got, np.broadcast_to(ref, (4, k.size)), atol=1e-11 * np.abs(ref).max())
+
+
 def test_interpolation_schemes_are_exact_on_their_own_model() -> None:
     ws = np.array([1.0, 2.0, 4.0, 7.0])
     wd = np.array([0.5, 1.5, 3.0, 8.0])  # includes extrapolation at both ends
