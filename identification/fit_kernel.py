@@ -7,7 +7,8 @@ solved fastest without array operations whose per-call overhead dominates. The c
 the ``chi^2`` of :mod:`identification.fit` (weighted complex errors of ``Hpe`` and ``Hpx``);
 the model and its derivatives are those of
 :func:`identification.fit_engine.pilot_model_jacobian` (Eqs. (19), (20)), written out per
-frequency.
+frequency in real arithmetic where that is cheaper (``1 / D`` from ``|D|^2``, the delays from
+``cos`` and ``sin``): equal to the numpy expressions to rounding, not bit for bit.
 
 The method, per problem
 -----------------------
@@ -78,18 +79,34 @@ _COST_ZERO = 1e-30
 
 # ============================================================================= the model
 @numba.njit(cache=True)
+def _inverse_d(w, z, wn):
+    """``1 / D`` with ``D = omega_nm^2 + 2 zeta omega_nm j omega + (j omega)^2`` (Eq. (20))."""
+    dr = wn * wn - w * w
+    di = 2.0 * z * wn * w
+    m = dr * dr + di * di
+    return complex(dr / m, -di / m)
+
+
+@numba.njit(cache=True)
+def _delay(w, tau):
+    """``exp(-j omega tau)``."""
+    return complex(math.cos(w * tau), -math.sin(w * tau))
+
+
+@numba.njit(cache=True)
 def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px):
     """``chi^2`` of parameters ``th`` (7,) against one run (``y_*``, ``w_*`` of shape (nf,)).
 
-    The products are in the order of :func:`identification.pilot_model.pilot_model_frf`.
+    ``hv`` is ``Hv`` of Eq. (19) per frequency; the model of
+    :func:`identification.pilot_model.pilot_model_frf` with ``Hnm = omega_nm^2 (1 / D)``.
     """
     Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
     total = 0.0
     for k in range(omega.size):
-        jw = complex(0.0, omega[k])
-        hnm = wn * wn / (wn * wn + 2.0 * z * wn * jw + jw * jw)
-        hpe = Kv * (1.0 + tvl * jw) * np.exp(-jw * tv) * hnm
-        hpx = Km * (jw * jw) * hv[k] * np.exp(-jw * tm) * hnm
+        w = omega[k]
+        hnm = wn * wn * _inverse_d(w, z, wn)
+        hpe = Kv * complex(1.0, tvl * w) * _delay(w, tv) * hnm
+        hpx = Km * (-w * w) * hv[k] * _delay(w, tm) * hnm
         epe = (hpe - y_pe[k]) * w_pe[k]
         epx = (hpx - y_px[k]) * w_px[k]
         total += epe.real**2 + epe.imag**2 + epx.real**2 + epx.imag**2
@@ -101,8 +118,8 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g):
     """``A = J^T J`` (7, 7) and ``g = J^T r`` (7,) of one problem, written into ``A``, ``g``.
 
     ``gv`` is ``(j omega)^2 Hv`` per frequency; the derivatives are those of
-    ``identification.fit_engine._jacobian_blocks`` (``Hpe`` depends on columns 0, 1, 2, 5, 6,
-    ``Hpx`` on 3, 4, 5, 6).
+    :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on columns 0, 1,
+    2, 5, 6, ``Hpx`` on 3, 4, 5, 6).
     """
     Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
     A[:, :] = 0.0
@@ -112,15 +129,16 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g):
     pe_cols = (0, 1, 2, 5, 6)
     px_cols = (3, 4, 5, 6)
     for k in range(omega.size):
-        jw = complex(0.0, omega[k])
-        den = wn * wn + 2.0 * z * wn * jw + jw * jw  # the denominator D of Eq. (20)
-        hnm = wn * wn / den
-        dln_z = -2.0 * wn * jw / den
-        dln_wn = 2.0 / wn - (2.0 * wn + 2.0 * z * jw) / den
-        epe = np.exp(-jw * tv) * hnm
-        base_pe = (1.0 + tvl * jw) * epe
+        w = omega[k]
+        jw = complex(0.0, w)
+        inv_d = _inverse_d(w, z, wn)
+        hnm = wn * wn * inv_d
+        dln_z = complex(0.0, -2.0 * wn * w) * inv_d
+        dln_wn = 2.0 / wn - complex(2.0 * wn, 2.0 * z * w) * inv_d
+        epe = _delay(w, tv) * hnm
+        base_pe = complex(1.0, tvl * w) * epe
         hpe = Kv * base_pe
-        gpx = gv[k] * np.exp(-jw * tm) * hnm
+        gpx = gv[k] * _delay(w, tm) * hnm
         hpx = Km * gpx
         jpe[0], jpe[1], jpe[2] = base_pe, Kv * jw * epe, -jw * hpe
         jpe[3], jpe[4] = hpe * dln_z, hpe * dln_wn
