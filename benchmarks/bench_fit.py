@@ -7,7 +7,14 @@ parts each with standard deviation ``NOISE |H_true|``), fits all of them with
 :func:`identification.fit.fit_pilot_model_batch`, and fits a subset of ``N_LOOP`` runs with
 the per-run :func:`identification.fit.fit_pilot_model` (``scipy.optimize.least_squares``, the
 same starts), whose time is extrapolated linearly to 10,000 runs. It prints the times, the
-ratio and the agreement of the two on the subset; it asserts nothing.
+ratio and the agreement of the two on the subset; it asserts nothing. The batch is timed after
+a first call on one run, which compiles the Levenberg-Marquardt kernel
+(:mod:`identification.fit_kernel`) or loads it from numba's cache.
+
+Measured with the defaults on a shared 2-core machine (``OPENBLAS_NUM_THREADS=1``): the batch
+2.07 s (0.21 ms/run; the numpy Levenberg-Marquardt loop the kernel replaced took 4.18 s),
+the first call 0.17 s from the cache, the scipy loop 13.5 ms/run (135 s extrapolated, 65x);
+agreement max 3.1e-07, median 3.8e-09.
 
 Run: ``.venv/bin/python benchmarks/bench_fit.py [runs] [n_loop]``
 """
@@ -36,6 +43,10 @@ def main(runs: int = 10_000, n_loop: int = 200) -> None:
     y_pe = hpe + std_pe * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
     y_px = hpx + std_px * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
 
+    # the kernel's first call compiles it or loads it from numba's cache: timed apart
+    t0 = time.perf_counter()
+    fit_pilot_model_batch(omega, y_pe[:1], y_px[:1], std_pe, std_px)
+    t_first = time.perf_counter() - t0
     t0 = time.perf_counter()
     batch = fit_pilot_model_batch(omega, y_pe, y_px, std_pe, std_px)
     t_batch = time.perf_counter() - t0
@@ -49,7 +60,8 @@ def main(runs: int = 10_000, n_loop: int = 200) -> None:
     theta_loop = np.stack([f.theta for f in loop])
     rel = np.abs(batch.theta[:n_loop] / theta_loop - 1)
     print(f"pilot-model fit, {omega.size} frequencies, noise {NOISE:.0%} of |H|, {runs} runs")
-    print(f"  batched LM (numpy)      : {t_batch:8.2f} s  ({1e3 * t_batch / runs:.2f} ms/run)")
+    print(f"  first call, one run     : {t_first:8.2f} s  (compile or cache load)")
+    print(f"  batched LM (numba)      : {t_batch:8.2f} s  ({1e3 * t_batch / runs:.2f} ms/run)")
     print(
         f"  scipy loop, {n_loop:5d} runs : {t_loop:8.2f} s  ({1e3 * t_loop / n_loop:.2f} ms/run)"
         f" -> {t_loop_all:.1f} s extrapolated to {runs} runs"
