@@ -242,8 +242,16 @@ def _runs_of(ep: Episode, rows: NDArray[np.intp]) -> Episode:
     return dataclasses.replace(
         ep,
         metadata={**ep.metadata, "study_runs": [study_runs[i] for i in rows]},
-        **{k: v[rows] for k, v in ep.signals().items()},
+        **{k: _rows(v, rows) for k, v in ep.signals().items()},
     )
+
+
+def _rows(v: NDArray, rows: NDArray[np.intp]) -> NDArray:
+    """``v[rows]``; a row shared by every run (the forcing functions) stays one broadcast row,
+    so that it is transformed as in the whole chunk (bit for bit)."""
+    if v.ndim == 2 and v.strides[0] == 0:
+        return np.broadcast_to(v[0], (rows.size, v.shape[1]))
+    return v[rows]
 
 
 def _failing_alone(
