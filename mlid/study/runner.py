@@ -170,9 +170,10 @@ def run_studies(
     todo = [(p, i) for p in plans for i in p.todo]
     own = executor is None
     if own and todo:
-        # Forked after the order selection, the pool's workers inherit this process's imports
-        # and its cached noise-free run (agents.simulation.deterministic_part, about 1 s
-        # each) instead of computing them again.
+        # Forked after the order selection, the pool's workers inherit this process's imports,
+        # its compiled kernels and its cached noise-free run
+        # (agents.simulation.deterministic_part) instead of computing them again.
+        _load_fit_kernel()
         executor = process_pool()
     try:
         if todo:
@@ -183,6 +184,19 @@ def run_studies(
             executor.shutdown(wait=True, cancel_futures=True)
     wall = time.perf_counter() - t_start
     return [p.result(wall) for p in plans]
+
+
+def _load_fit_kernel() -> None:
+    """Load the fit's compiled kernel here (from numba's cache, or compiled once: 5-10 s after
+    a change of its source) by one tiny fit; the order selection has loaded the flight's and
+    the decimation's. Forked workers then inherit them rather than each compiling its own."""
+    from identification.fit_kernel import lm_kernel
+
+    one = np.ones((1, 2))
+    theta = np.array([[1.0, 0.5, 0.3, 1.0, 0.2, 0.2, 10.0]])
+    lo, hi = np.zeros(7), np.full(7, 100.0)
+    y = one + 0j
+    lm_kernel(theta, [1.0, 2.0], y, y, one, one, [0], 0.1, 1.0, lo, hi, 1, 1e-10, 1e-10)
 
 
 class _Plan:
