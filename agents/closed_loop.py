@@ -7,12 +7,13 @@ With the forcing functions at zero the loop of Fig. 1 is ``x = Hc (u + n)``, ``e
 
 with ``Hpe + Hpx = Hnm (V e^{-tau_v s} + s M e^{-tau_m s})`` (Fig. 5; the polynomials of
 :func:`agents.pilot_model.pilot_model_polynomials`). Each delay is replaced by its Pade
-approximant of order :data:`PADE_ORDER` (``control.pade``); multiplying out the denominators
-gives a polynomial whose roots are the poles. The Pade approximant is exact to order
-``(s tau)^(2 n + 1)``: at the slowest mode (``|s| ~ 0.2`` rad/s for Table 1, ``tau ~ 0.3`` s)
-its error is far below rounding, and the extra roots it brings lie near ``|s| ~ n / tau``,
-far from the slow end. A path with zero gain (``Kv = 0`` or ``Km = 0``) is left out, so its
-denominator (e.g. the canal lag ``1 + tau_v2 s``) brings no pole the loop does not have.
+approximant of order :data:`PADE_ORDER` (its closed form, equal to ``control.pade``);
+multiplying out the denominators gives a polynomial whose roots are the poles. The Pade
+approximant is exact to order ``(s tau)^(2 n + 1)``: at the slowest mode (``|s| ~ 0.2`` rad/s
+for Table 1, ``tau ~ 0.3`` s) its error is far below rounding, and the extra roots it brings
+lie near ``|s| ~ n / tau``, far from the slow end. A path with zero gain (``Kv = 0`` or ``Km =
+0``) is left out, so its denominator (e.g. the canal lag ``1 + tau_v2 s``) brings no pole the
+loop does not have.
 
 For Table 1 and ``Kc = 4`` the slowest poles are the complex pair ``-0.171 +- 0.104j`` rad/s:
 a time constant of 5.86 s, set by the semicircular-canal lag ``tau_v2 = 6 s`` of Eq. (19) and
@@ -28,6 +29,8 @@ equation is ``1 + Hc (Hpe + effective Hpx) = 0``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,12 +57,28 @@ class UnstableLoopError(InputError):
 
 
 def _pade(delay: float, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The ``(order, order)`` Pade approximant of ``e^{-delay s}``, descending powers of ``s``.
+
+    The closed form ``sum_k c_k (-delay s)^k / sum_k c_k (delay s)^k`` with
+    ``c_k = (2n - k)! n! / ((2n)! k! (n - k)!)``, normalised to a monic denominator as
+    ``control.pade`` returns it (tested against it). Not ``control.pade`` itself: importing
+    python-control (and pyplot with it) cost 0.4-1.4 s at every start of a study; nor
+    ``scipy.interpolate.pade``, whose solve from the Taylor series is ill-conditioned for short
+    delays (rcond 5e-30 at 0.02 s).
+    """
     if delay == 0:
         return np.array([1.0]), np.array([1.0])
-    import control  # here: importing python-control (and pyplot with it) takes ~0.6 s
-
-    num, den = control.pade(delay, order)
-    return np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    n = int(order)
+    k = np.arange(n + 1)
+    c = np.array(
+        [math.factorial(2 * n - i) * math.factorial(n) for i in range(n + 1)], dtype=float
+    ) / np.array(
+        [math.factorial(2 * n) * math.factorial(i) * math.factorial(n - i) for i in range(n + 1)],
+        dtype=float,
+    )
+    num = (c * (-delay) ** k)[::-1]
+    den = (c * delay**k)[::-1]
+    return num / den[0], den / den[0]
 
 
 def effective_hpx(

@@ -99,3 +99,18 @@ def test_an_unstable_loop_is_refused() -> None:
         slowest_time_constant(PilotModelParameters(Kv=2.0))  # far too much gain
     with pytest.raises(UnstableLoopError, match="real part >= 0"):
         slowest_time_constant(PilotModelParameters(Kv=0.0))  # no error feedback: x drifts
+
+
+@pytest.mark.parametrize("delay", [0.005, 0.02, 0.28, 0.6, 6.0])
+@pytest.mark.parametrize("order", [1, 3, 6, 10])
+def test_pade_approximant_is_python_controls(delay: float, order: int) -> None:
+    # Another library's answer: control.pade (monic denominator); 1e-14 is rounding of the
+    # factorial ratios (measured below 5e-16).
+    import control
+
+    from agents.closed_loop import _pade
+
+    num, den = _pade(delay, order)
+    ref_num, ref_den = (np.asarray(v, dtype=float) for v in control.pade(delay, order))
+    np.testing.assert_allclose(num, ref_num / ref_den[0], rtol=0, atol=1e-14 * np.abs(num).max())
+    np.testing.assert_allclose(den, ref_den / ref_den[0], rtol=0, atol=1e-14 * np.abs(den).max())
