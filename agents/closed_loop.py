@@ -11,9 +11,9 @@ approximant of order :data:`PADE_ORDER` (its closed form, equal to ``control.pad
 multiplying out the denominators gives a polynomial whose roots are the poles. The Pade
 approximant is exact to order ``(s tau)^(2 n + 1)``: at the slowest mode (``|s| ~ 0.2`` rad/s
 for Table 1, ``tau ~ 0.3`` s) its error is far below rounding, and the extra roots it brings
-lie near ``|s| ~ n / tau``, far from the slow end. A path with zero gain (``Kv = 0`` or ``Km =
-0``) is left out, so its denominator (e.g. the canal lag ``1 + tau_v2 s``) brings no pole the
-loop does not have.
+lie near ``|s| ~ n / tau``, far from the slow end. A path with zero gain (``Kv = 0`` or
+``Km = 0``) is left out, so its denominator (e.g. the canal lag ``1 + tau_v2 s``) brings no
+pole the loop does not have.
 
 For Table 1 and ``Kc = 4`` the slowest poles are the complex pair ``-0.171 +- 0.104j`` rad/s:
 a time constant of 5.86 s, set by the semicircular-canal lag ``tau_v2 = 6 s`` of Eq. (19) and
