@@ -11,7 +11,7 @@ same samples per update (8192):
 
 For each it prints the training throughput [steps/s] and the environment's own step rate inside
 SB3's loop (steps divided by the time spent in ``step_wait``, adapter and wrappers included).
-It also prints how fast the shipped agent flies through :func:`agents.simulation.record`.
+It also prints how fast the shipped agent flies through :func:`agents.recording.record`.
 
 Run: ``python benchmarks/bench_rl.py [--steps N]``
 """

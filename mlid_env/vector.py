@@ -240,7 +240,7 @@ class RollTrackingVectorEnv(VectorEnv):
         """One sample of the loop's dynamics, without Gymnasium's bookkeeping.
 
         What :meth:`step` does to the state, to the bit, for a caller that flies many steps
-        and needs only the signals (:func:`agents.simulation.record`): no checks of the
+        and needs only the signals (:func:`agents.recording.record`): no checks of the
         action, no rewards, no ``info`` dict, no autoreset. :meth:`step` calls it.
 
         Parameters

@@ -187,7 +187,7 @@ class Agent:
     def pilot(
         self, num_envs: int = 1, *, task: TrackingTask | None = None, seed: int | None = None
     ) -> AgentPilot:
-        """A policy for :func:`agents.simulation.record` (see :class:`~agents.rl.pilot.AgentPilot`).
+        """A policy for :func:`agents.recording.record` (see :class:`~agents.rl.pilot.AgentPilot`).
 
         Parameters
         ----------

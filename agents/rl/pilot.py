@@ -1,4 +1,4 @@
-"""Flying an RL agent: the policy adapter for :func:`agents.simulation.record` and episodes.
+"""Flying an RL agent: the policy adapter for :func:`agents.recording.record` and episodes.
 
 Episodes flown by :func:`simulate_agent` use the paper's forcing functions (Table 2) and are
 ordinary :class:`~identification.episode.Episode` objects; they are remnant-free (``n = 0``)
@@ -24,7 +24,7 @@ __all__ = ["AgentPilot", "rms_error", "simulate_agent"]
 
 
 class AgentPilot:
-    """Policy adapter: flies an agent through :func:`agents.simulation.record`.
+    """Policy adapter: flies an agent through :func:`agents.recording.record`.
 
     Deterministic actions, batched over ``num_envs`` runs (one network call per step for all
     runs), with the agent's limitation chain in its batched numpy form
