@@ -8,7 +8,9 @@ the ``chi^2`` of :mod:`identification.fit` (weighted complex errors of ``Hpe`` a
 the model and its derivatives are those of
 :func:`identification.fit_engine.pilot_model_jacobian` (Eqs. (19), (20)), written out per
 frequency in real arithmetic where that is cheaper (``1 / D`` from ``|D|^2``, the delays from
-``cos`` and ``sin``): equal to the numpy expressions to rounding, not bit for bit.
+``cos`` and ``sin``): equal to the numpy expressions to rounding, not bit for bit. The cost
+evaluation that accepts a step keeps its delays' cosines and sines, and the next iteration's
+normal equations use them instead of computing them again (the same numbers).
 
 The method, per problem
 -----------------------
@@ -88,25 +90,23 @@ def _inverse_d(w, z, wn):
 
 
 @numba.njit(cache=True)
-def _delay(w, tau):
-    """``exp(-j omega tau)``."""
-    return complex(math.cos(w * tau), -math.sin(w * tau))
-
-
-@numba.njit(cache=True)
-def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px):
+def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px, dl):
     """``chi^2`` of parameters ``th`` (7,) against one run (``y_*``, ``w_*`` of shape (nf,)).
 
     ``hv`` is ``Hv`` of Eq. (19) per frequency; the model of
     :func:`identification.pilot_model.pilot_model_frf` with ``Hnm = omega_nm^2 (1 / D)``.
+    The delays' ``cos(omega tau_v)``, ``sin(omega tau_v)``, ``cos(omega tau_m)``,
+    ``sin(omega tau_m)`` are written into ``dl`` (nf, 4), for the normal equations at ``th``.
     """
     Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
     total = 0.0
     for k in range(omega.size):
         w = omega[k]
+        c_v, s_v, c_m, s_m = math.cos(w * tv), math.sin(w * tv), math.cos(w * tm), math.sin(w * tm)
+        dl[k, 0], dl[k, 1], dl[k, 2], dl[k, 3] = c_v, s_v, c_m, s_m
         hnm = wn * wn * _inverse_d(w, z, wn)
-        hpe = Kv * complex(1.0, tvl * w) * _delay(w, tv) * hnm
-        hpx = Km * (-w * w) * hv[k] * _delay(w, tm) * hnm
+        hpe = Kv * complex(1.0, tvl * w) * complex(c_v, -s_v) * hnm
+        hpx = Km * (-w * w) * hv[k] * complex(c_m, -s_m) * hnm
         epe = (hpe - y_pe[k]) * w_pe[k]
         epx = (hpx - y_px[k]) * w_px[k]
         total += epe.real**2 + epe.imag**2 + epx.real**2 + epx.imag**2
@@ -114,20 +114,20 @@ def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px):
 
 
 @numba.njit(cache=True)
-def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g):
+def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
     """``A = J^T J`` (7, 7) and ``g = J^T r`` (7,) of one problem, written into ``A``, ``g``.
 
-    ``gv`` is ``(j omega)^2 Hv`` per frequency; the derivatives are those of
-    :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on columns 0, 1,
-    2, 5, 6, ``Hpx`` on 3, 4, 5, 6).
+    ``gv`` is ``(j omega)^2 Hv`` per frequency, ``dl`` the delays' cosines and sines at
+    ``th`` (as :func:`_chi2` writes them), ``jac`` (7,) complex work space. The derivatives
+    are those of :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on
+    columns 0, 1, 2, 5, 6, ``Hpx`` on 3, 4, 5, 6); the sums run over the frequencies in
+    order, ``Hpe``'s term before ``Hpx``'s, into the upper triangle, mirrored at the end.
     """
-    Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
-    A[:, :] = 0.0
-    g[:] = 0.0
-    jpe = np.empty(5, dtype=np.complex128)
-    jpx = np.empty(4, dtype=np.complex128)
-    pe_cols = (0, 1, 2, 5, 6)
-    px_cols = (3, 4, 5, 6)
+    Kv, tvl, Km, z, wn = th[0], th[1], th[3], th[5], th[6]
+    for a in range(_NP):
+        g[a] = 0.0
+        for b in range(_NP):
+            A[a, b] = 0.0
     for k in range(omega.size):
         w = omega[k]
         jw = complex(0.0, w)
@@ -135,37 +135,34 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g):
         hnm = wn * wn * inv_d
         dln_z = complex(0.0, -2.0 * wn * w) * inv_d
         dln_wn = 2.0 / wn - complex(2.0 * wn, 2.0 * z * w) * inv_d
-        epe = _delay(w, tv) * hnm
+        epe = complex(dl[k, 0], -dl[k, 1]) * hnm
         base_pe = complex(1.0, tvl * w) * epe
         hpe = Kv * base_pe
-        gpx = gv[k] * _delay(w, tm) * hnm
+        gpx = gv[k] * complex(dl[k, 2], -dl[k, 3]) * hnm
         hpx = Km * gpx
-        jpe[0], jpe[1], jpe[2] = base_pe, Kv * jw * epe, -jw * hpe
-        jpe[3], jpe[4] = hpe * dln_z, hpe * dln_wn
-        jpx[0], jpx[1], jpx[2], jpx[3] = gpx, -jw * hpx, hpx * dln_z, hpx * dln_wn
-        _accumulate(A, g, jpe, pe_cols, (hpe - y_pe[k]) * w_pe[k], w_pe[k])
-        _accumulate(A, g, jpx, px_cols, (hpx - y_px[k]) * w_px[k], w_px[k])
+        wp, wx = w_pe[k], w_px[k]
+        jac[0], jac[1], jac[2] = base_pe * wp, Kv * jw * epe * wp, -jw * hpe * wp
+        jac[5], jac[6] = hpe * dln_z * wp, hpe * dln_wn * wp
+        _accumulate(A, g, jac, (0, 1, 2, 5, 6), (hpe - y_pe[k]) * wp)
+        jac[3], jac[4] = gpx * wx, -jw * hpx * wx
+        jac[5], jac[6] = hpx * dln_z * wx, hpx * dln_wn * wx
+        _accumulate(A, g, jac, (3, 4, 5, 6), (hpx - y_px[k]) * wx)
+    for a in range(_NP):
+        for b in range(a):
+            A[a, b] = A[b, a]
 
 
 @numba.njit(cache=True)
-def _accumulate(A, g, jac, cols, e, w):
-    """Add one frequency's ``Re(dH^H dH) w^2`` to ``A`` and ``Re(dH^H e) w`` to ``g``.
-
-    ``jac`` is overwritten with ``jac w``; ``A`` gets both triangles (it is symmetric term by
-    term).
-    """
-    n = len(cols)
-    for a in range(n):
-        jac[a] = jac[a] * w
-    for a in range(n):
+def _accumulate(A, g, jac, cols, e):
+    """Add one frequency's ``Re(dH^H dH)`` to the upper triangle of ``A``, ``Re(dH^H e)`` to
+    ``g``, over the columns ``cols`` (``jac`` and ``e`` already weighted)."""
+    for a in cols:
         ja = jac[a]
-        g[cols[a]] += ja.real * e.real + ja.imag * e.imag
-        for b in range(a, n):
-            jb = jac[b]
-            v = ja.real * jb.real + ja.imag * jb.imag
-            A[cols[a], cols[b]] += v
-            if b != a:
-                A[cols[b], cols[a]] += v
+        g[a] += ja.real * e.real + ja.imag * e.imag
+        for b in cols:
+            if b >= a:
+                jb = jac[b]
+                A[a, b] += ja.real * jb.real + ja.imag * jb.imag
 
 
 # ========================================================================== the 7x7 solve
@@ -210,11 +207,12 @@ def _solve(N, b, x):
 
 # ======================================================================== one LM problem
 @numba.njit(cache=True)
-def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial):
+def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial, dl, work):
     """Steps 2-4 of the method for one iteration: up to 30 damped tries from ``th``.
 
-    ``run`` is ``(omega, hv, y_pe, y_px, w_pe, w_px)`` of the problem's run. Writes an
-    accepted trial into ``trial``.
+    ``run`` is ``(omega, hv, y_pe, y_px, w_pe, w_px)`` of the problem's run, ``work``
+    ``(keep, d, N, rhs, delta)`` scratch arrays. Writes an accepted trial into ``trial`` and
+    its delays' cosines and sines into ``dl``.
 
     Returns
     -------
@@ -225,17 +223,13 @@ def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial):
         The accepted trial's cost (else ``cost``) and the damping reached.
     """
     omega, hv, y_pe, y_px, w_pe, w_px = run
-    keep = np.empty(_NP, dtype=np.bool_)
-    d = np.empty(_NP)
+    keep, d, N, rhs, delta = work
     dmax = -np.inf
     for i in range(_NP):
         keep[i] = not ((th[i] <= lo[i] and g[i] > 0.0) or (th[i] >= hi[i] and g[i] < 0.0))
         dmax = max(dmax, A[i, i])
     for i in range(_NP):
         d[i] = max(A[i, i], 1e-12 * dmax + _TINY)
-    N = np.empty((_NP, _NP))
-    rhs = np.empty(_NP)
-    delta = np.empty(_NP)
     for _ in range(_TRIES):
         for a in range(_NP):
             for b in range(_NP):
@@ -248,7 +242,7 @@ def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial):
         for i in range(_NP):
             trial[i] = min(max(th[i] + delta[i], lo[i]), hi[i])
             small = small and abs(trial[i] - th[i]) <= xtol * (abs(th[i]) + xtol)
-        ct = _chi2(trial, omega, hv, y_pe, y_px, w_pe, w_px)
+        ct = _chi2(trial, omega, hv, y_pe, y_px, w_pe, w_px, dl)
         if math.isfinite(ct) and ct <= cost:
             return 1, ct, max(lam / 3.0, _LAM_MIN)
         lam *= 4.0
@@ -258,8 +252,12 @@ def _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial):
 
 
 @numba.njit(cache=True)
-def _fit_one(th, omega, hv, gv, y_pe, y_px, w_pe, w_px, lo, hi, max_iter, ftol, xtol):
+def _fit_one(th, run, gv, lo, hi, max_iter, ftol, xtol, work):
     """Refine one problem in place (``th``, (7,), within the box); the method of the module.
+
+    ``run`` is ``(omega, hv, y_pe, y_px, w_pe, w_px)`` of its run, ``work`` the scratch
+    arrays of :func:`_lm_batch`. The normal equations take the delays of the accepted trial's
+    cost evaluation (two buffers, swapped on acceptance) instead of computing them again.
 
     Returns
     -------
@@ -267,17 +265,17 @@ def _fit_one(th, omega, hv, gv, y_pe, y_px, w_pe, w_px, lo, hi, max_iter, ftol, 
     converged : bool
     n_it : int
     """
-    run = (omega, hv, y_pe, y_px, w_pe, w_px)
-    cost = _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px)
+    omega, hv, y_pe, y_px, w_pe, w_px = run
+    A, g, trial, jac, dl, dl_trial, step_work = work
+    cost = _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px, dl)
     if not math.isfinite(cost):
         return cost, False, 0
-    A = np.empty((_NP, _NP))
-    g = np.empty(_NP)
-    trial = np.empty(_NP)
     lam = _LAM0
     for it in range(max_iter):
-        _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, A, g)
-        outcome, new_cost, lam = _damped_step(th, cost, lam, A, g, lo, hi, xtol, run, trial)
+        _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac)
+        outcome, new_cost, lam = _damped_step(
+            th, cost, lam, A, g, lo, hi, xtol, run, trial, dl_trial, step_work
+        )
         if outcome == 2:
             return cost, True, it + 1
         if outcome == 3:
@@ -288,6 +286,7 @@ def _fit_one(th, omega, hv, gv, y_pe, y_px, w_pe, w_px, lo, hi, max_iter, ftol, 
         for i in range(_NP):
             small = small and abs(trial[i] - th[i]) <= xtol * (abs(trial[i]) + xtol)
             th[i] = trial[i]
+        dl, dl_trial = dl_trial, dl
         done = (cost - new_cost) <= ftol * cost or small or new_cost <= _COST_ZERO
         cost = new_cost
         if done:
@@ -309,14 +308,29 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
         jw = complex(0.0, omega[k])
         hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
         gv[k] = jw * jw * (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+    step_work = (
+        np.empty(_NP, dtype=np.bool_),
+        np.empty(_NP),
+        np.empty((_NP, _NP)),
+        np.empty(_NP),
+        np.empty(_NP),
+    )
+    work = (
+        np.empty((_NP, _NP)),
+        np.empty(_NP),
+        np.empty(_NP),
+        np.empty(_NP, dtype=np.complex128),
+        np.empty((nf, 4)),
+        np.empty((nf, 4)),
+        step_work,
+    )
     for i in range(P):
         r = rows[i]
         th = theta[i]
         for j in range(_NP):
             th[j] = min(max(th[j], lo[j]), hi[j])
-        cost[i], converged[i], n_it[i] = _fit_one(
-            th, omega, hv, gv, y_pe[r], y_px[r], w_pe[r], w_px[r], lo, hi, max_iter, ftol, xtol
-        )
+        run = (omega, hv, y_pe[r], y_px[r], w_pe[r], w_px[r])
+        cost[i], converged[i], n_it[i] = _fit_one(th, run, gv, lo, hi, max_iter, ftol, xtol, work)
     return cost, converged, n_it
 
 
