@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
-from identification.fit_kernel import lm_kernel
+from identification.fit_kernel import chi2_kernel, lm_kernel
 from identification.fit_settings import FitSettings
 from identification.pilot_model import (
     FIT_PARAMETER_NAMES,
@@ -437,7 +437,9 @@ def select_starts(
     grid = _grid_starts(p, tv1, tv2, s)
     nz = grid.shape[1]
     rows = np.repeat(np.arange(R), nz)
-    c = chi_square(grid.reshape(-1, _NP), p, rows, tv1, tv2).reshape(R, nz)
+    # chi_square to rounding, compiled (numpy's model of every grid point took most of the time)
+    data = (p.omega, p.y_pe, p.y_px, p.w_pe, p.w_px)
+    c = chi2_kernel(grid.reshape(-1, _NP), *data, rows, tv1, tv2).reshape(R, nz)
     n_best = 1 if not s.multistart else min(s.n_refine, nz)
     best = np.argsort(c, axis=1)[:, :n_best]
     chosen = np.take_along_axis(grid, best[..., None], axis=1)

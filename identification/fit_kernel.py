@@ -65,7 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
 
-__all__ = ["lm_kernel"]
+__all__ = ["chi2_kernel", "lm_kernel"]
 
 _NP = 7
 #: Damping tries per iteration, start damping, its floor and the damping that ends a problem.
@@ -334,6 +334,22 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
     return cost, converged, n_it
 
 
+@numba.njit(cache=True)
+def _chi2_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
+    """``chi^2`` of every parameter row against its run (:func:`_chi2`), shape (P,)."""
+    nf = omega.size
+    hv = np.empty(nf, dtype=np.complex128)  # Hv of Eq. (19), as in _lm_batch
+    for k in range(nf):
+        jw = complex(0.0, omega[k])
+        hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+    dl = np.empty((nf, 4))
+    out = np.empty(theta.shape[0])
+    for i in range(theta.shape[0]):
+        r = rows[i]
+        out[i] = _chi2(theta[i], omega, hv, y_pe[r], y_px[r], w_pe[r], w_px[r], dl)
+    return out
+
+
 # ============================================================================ entry point
 def _array(value: ArrayLike, dtype: type, name: str, ndim: int) -> NDArray:
     """``value`` as a C-contiguous writeable array of ``dtype`` with ``ndim`` axes."""
@@ -341,6 +357,69 @@ def _array(value: ArrayLike, dtype: type, name: str, ndim: int) -> NDArray:
     if arr.ndim != ndim:
         raise InputError(f"{name} must have {ndim} axes; got shape {arr.shape}")
     return arr
+
+
+def _problems(
+    theta0: ArrayLike,
+    omega: ArrayLike,
+    y_pe: ArrayLike,
+    y_px: ArrayLike,
+    w_pe: ArrayLike,
+    w_px: ArrayLike,
+    rows: ArrayLike,
+) -> tuple[NDArray, NDArray, list[NDArray], list[NDArray], NDArray]:
+    """Checked copies of the parameter rows and of the runs (``theta``, ``omega``, ``[y_pe,
+    y_px]``, ``[w_pe, w_px]``, ``rows``), as :func:`lm_kernel` documents them."""
+    theta = np.array(theta0, dtype=np.float64, order="C", copy=True)
+    if theta.ndim != 2 or theta.shape[1] != _NP:
+        raise InputError(f"theta0 must have shape (P, {_NP}); got {theta.shape}")
+    om = _array(omega, np.float64, "omega", 1)
+    ys = [_array(v, np.complex128, n, 2) for n, v in (("y_pe", y_pe), ("y_px", y_px))]
+    ws = [_array(v, np.float64, n, 2) for n, v in (("w_pe", w_pe), ("w_px", w_px))]
+    for name, arr in zip(("y_pe", "y_px", "w_pe", "w_px"), ys + ws, strict=True):
+        if arr.shape != (ys[0].shape[0], om.size):
+            raise InputError(f"{name} must have shape (R, nf = {om.size}); got {arr.shape}")
+    rw = _array(rows, np.int64, "rows", 1)
+    if rw.shape != (theta.shape[0],) or (rw.size and (rw.min() < 0 or rw.max() >= ys[0].shape[0])):
+        raise InputError(f"rows must be {theta.shape[0]} run indices in [0, {ys[0].shape[0]})")
+    return theta, om, ys, ws, rw
+
+
+def chi2_kernel(
+    theta: ArrayLike,
+    omega: ArrayLike,
+    y_pe: ArrayLike,
+    y_px: ArrayLike,
+    w_pe: ArrayLike,
+    w_px: ArrayLike,
+    rows: ArrayLike,
+    tv1: float,
+    tv2: float,
+) -> NDArray[np.float64]:
+    """``chi^2`` of ``P`` parameter rows, each against its run (the kernel's cost).
+
+    Equal to :func:`identification.fit_engine.chi_square` to rounding; the cost with which
+    :func:`lm_kernel` compares its steps.
+
+    Parameters
+    ----------
+    theta : array_like, shape (P, 7)
+        Parameter rows in ``FIT_PARAMETER_NAMES`` order (not clipped).
+    omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2
+        As in :func:`lm_kernel`.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        ``sum |(H_model - H_est) w|^2`` over both responses [-].
+
+    Raises
+    ------
+    InputError
+        For arrays of other shapes or rows outside ``[0, R)``.
+    """
+    th, om, ys, ws, rw = _problems(theta, omega, y_pe, y_px, w_pe, w_px, rows)
+    return _chi2_batch(th, om, *ys, *ws, rw, float(tv1), float(tv2))
 
 
 def lm_kernel(
@@ -398,18 +477,7 @@ def lm_kernel(
     InputError
         For arrays of other shapes, rows outside ``[0, R)`` or ``max_iter < 1``.
     """
-    theta = np.array(theta0, dtype=np.float64, order="C", copy=True)
-    if theta.ndim != 2 or theta.shape[1] != _NP:
-        raise InputError(f"theta0 must have shape (P, {_NP}); got {theta.shape}")
-    om = _array(omega, np.float64, "omega", 1)
-    ys = [_array(v, np.complex128, n, 2) for n, v in (("y_pe", y_pe), ("y_px", y_px))]
-    ws = [_array(v, np.float64, n, 2) for n, v in (("w_pe", w_pe), ("w_px", w_px))]
-    for name, arr in zip(("y_pe", "y_px", "w_pe", "w_px"), ys + ws, strict=True):
-        if arr.shape != (ys[0].shape[0], om.size):
-            raise InputError(f"{name} must have shape (R, nf = {om.size}); got {arr.shape}")
-    rw = _array(rows, np.int64, "rows", 1)
-    if rw.shape != (theta.shape[0],) or (rw.size and (rw.min() < 0 or rw.max() >= ys[0].shape[0])):
-        raise InputError(f"rows must be {theta.shape[0]} run indices in [0, {ys[0].shape[0]})")
+    theta, om, ys, ws, rw = _problems(theta0, omega, y_pe, y_px, w_pe, w_px, rows)
     bounds = [_array(v, np.float64, n, 1) for n, v in (("lo", lo), ("hi", hi))]
     if any(b.shape != (_NP,) for b in bounds):
         raise InputError(f"lo and hi must have shape ({_NP},)")

@@ -345,3 +345,17 @@ def test_a_new_process_loads_the_kernel_from_the_cache(tmp_path):
     ]
     assert runs[0] == ["0", "1"]  # compiled
     assert runs[1] == ["1", "0"]  # loaded
+
+
+def test_the_kernel_cost_equals_chi_square():
+    """chi2_kernel (the compiled cost that ranks the grid starts) against the numpy criterion
+    of fit_engine, on noisy runs and parameter rows spread over the box."""
+    p = prepare_problem(OMEGA, *_noisy(8, 0.1, seed=3), batched=True)
+    rng = np.random.default_rng(4)
+    theta = PilotModelParameters().fit_vector() * rng.uniform(0.5, 1.5, (40, 7))
+    rows = rng.integers(0, 8, 40)
+    got = fit_kernel.chi2_kernel(theta, OMEGA, p.y_pe, p.y_px, p.w_pe, p.w_px, rows, 0.2, 4.0)
+    # the same sums in another product order: equal to a few ulps of each term
+    assert_allclose(got, chi_square(theta, p, rows, 0.2, 4.0), rtol=1e-12)
+    with pytest.raises(InputError, match="rows must be 40 run indices"):
+        fit_kernel.chi2_kernel(theta, OMEGA, p.y_pe, p.y_px, p.w_pe, p.w_px, rows + 8, 0.2, 4.0)
