@@ -46,7 +46,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import check_dt
@@ -71,7 +70,7 @@ from identification.preprocessing import (
     resample_episode,
     resample_signals,
 )
-from identification.tsqr import tsqr_r
+from identification.tsqr import lagged_r, lstsq_from_r
 from identification.whiteness import WhitenessTest, whiteness_test
 
 # Defined here: ArxModel, arx_fit, arx_identify, simulated_vaf. The other names are
@@ -117,9 +116,15 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-#: Memory of one block of regression matrices in the batched fixed-order fit [bytes]: small
-#: enough to stay in cache (measured: 4 MiB blocks fit 1.5-3 times faster than 64 MiB ones).
-_BATCH_BYTES = 4 * 2**20
+def _columns(o: ArxOrders) -> list[tuple[int, int, float]]:
+    """The columns of :func:`_regression` as ``(signal, lag, sign)`` of ``(u, e, x)`` for
+    :func:`~identification.tsqr.lagged_r` (``x' = -x``, so the state's sign is -1)."""
+    return (
+        [(0, L, -1.0) for L in range(1, o.na + 1)]
+        + [(1, L, 1.0) for L in range(o.nk_e, o.nk_e + o.nb_e)]
+        + [(2, L, -1.0) for L in range(o.nk_x, o.nk_x + o.nb_x)]
+        + [(0, 0, 1.0)]
+    )
 
 
 def _regression(
@@ -292,12 +297,9 @@ def _solve_r(R: NDArray[np.float64], p: int, n_rows: int) -> dict[str, NDArray[n
             "e.g. noise-free data of a system of lower order than the model); "
             "lower the orders or check the signals"
         )
-    theta = scipy.linalg.solve_triangular(Rp, R[..., :p, p, None])[..., 0]
-    rss = R[..., p, p] ** 2
+    theta, G, rss = lstsq_from_r(R)
     sigma2 = rss / (n_rows - p)
-    eye = np.broadcast_to(np.eye(p), Rp.shape)
-    Rinv = scipy.linalg.solve_triangular(Rp, eye)
-    P = sigma2[..., None, None] * (Rinv @ np.swapaxes(Rinv, -1, -2))
+    P = sigma2[..., None, None] * G
     return {"theta": theta, "P": P, "noise_variance": sigma2, "loss": rss / n_rows}
 
 
@@ -308,10 +310,11 @@ def arx_fit(
 
     The regression ``y = Phi theta + nw`` (rows as in :func:`_regression`, from the first
     sample at which every lag exists) is solved through the QR factorisation
-    ``[Phi | y] = Q R`` (Householder QR by ``numpy.linalg.qr`` in the blocked TSQR form of
-    :func:`~identification.tsqr.tsqr_r`): ``theta = R_11^{-1} r_12``, residual sum of squares
-    ``r_22^2``, and ``P = sigma^2 R_11^{-1} R_11^{-T}`` by triangular solves (Ljung 1999,
-    Sec. 10.1); the normal equations are never formed and ``Q`` is never stored.
+    ``[Phi | y] = Q R`` (compiled Householder QR, :func:`~identification.tsqr.householder_r`,
+    equal to LAPACK's to rounding): ``theta = R_11^{-1} r_12``, residual sum of squares
+    ``r_22^2``, and ``P = sigma^2 R_11^{-1} R_11^{-T}`` by triangular solves
+    (:func:`~identification.tsqr.lstsq_from_r`; Ljung 1999, Sec. 10.1); the normal equations
+    are never formed and ``Q`` is never stored.
 
     .. math::
 
@@ -372,20 +375,10 @@ def arx_fit(
     t0 = o.max_lag
     p = o.n_params
     N = check_record_length(f"ARX orders {tuple(o)}", p, t0, u_.shape[-1])
+    R = lagged_r(tuple(s.reshape(-1, s.shape[-1]) for s in (u_, e_, x_)), _columns(o), t0)
+    sol = _solve_r(R, p, N)
     if u_.ndim == 1:
-        sol = _solve_r(tsqr_r(_regression(u_, e_, -x_, o, t0)), p, N)
-        sol = {k: (float(v) if np.ndim(v) == 0 else v) for k, v in sol.items()}
-    else:
-        runs = u_.shape[0]
-        chunk = max(1, min(runs, _BATCH_BYTES // (8 * N * (p + 1))))
-        buf = np.empty((chunk, p + 1, N))
-        parts = []
-        for s in range(0, runs, chunk):
-            sl = slice(s, s + chunk)
-            k = min(chunk, runs - s)
-            X = _regression(u_[sl], e_[sl], -x_[sl], o, t0, out=buf[:k])
-            parts.append(_solve_r(tsqr_r(X), p, N))
-        sol = {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
+        sol = {k: (float(v[0]) if np.ndim(v) == 1 else v[0]) for k, v in sol.items()}
     return ArxModel(*o, dt=dt, n_samples=N, **sol)
 
 
