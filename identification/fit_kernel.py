@@ -80,13 +80,22 @@ _COST_ZERO = 1e-30
 
 
 # ============================================================================= the model
+# Complex numbers as (real, imaginary) pairs: a real factor then costs two products instead
+# of the six of numba's complex product with a zero imaginary part (the same values for finite
+# operands; the products are those of the complex expressions, in the same order).
+@numba.njit(cache=True)
+def _cmul(ar, ai, br, bi):
+    """``(ar + j ai) (br + j bi)`` as numba computes it."""
+    return ar * br - ai * bi, ar * bi + ai * br
+
+
 @numba.njit(cache=True)
 def _inverse_d(w, z, wn):
     """``1 / D`` with ``D = omega_nm^2 + 2 zeta omega_nm j omega + (j omega)^2`` (Eq. (20))."""
     dr = wn * wn - w * w
     di = 2.0 * z * wn * w
     m = dr * dr + di * di
-    return complex(dr / m, -di / m)
+    return dr / m, -di / m
 
 
 @numba.njit(cache=True)
@@ -104,12 +113,16 @@ def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px, dl):
         w = omega[k]
         c_v, s_v, c_m, s_m = math.cos(w * tv), math.sin(w * tv), math.cos(w * tm), math.sin(w * tm)
         dl[k, 0], dl[k, 1], dl[k, 2], dl[k, 3] = c_v, s_v, c_m, s_m
-        hnm = wn * wn * _inverse_d(w, z, wn)
-        hpe = Kv * complex(1.0, tvl * w) * complex(c_v, -s_v) * hnm
-        hpx = Km * (-w * w) * hv[k] * complex(c_m, -s_m) * hnm
-        epe = (hpe - y_pe[k]) * w_pe[k]
-        epx = (hpx - y_px[k]) * w_px[k]
-        total += epe.real**2 + epe.imag**2 + epx.real**2 + epx.imag**2
+        ir, ii = _inverse_d(w, z, wn)
+        hr, hi = wn * wn * ir, wn * wn * ii  # Hnm
+        kt = Kv * (tvl * w)  # Kv (1 + tau_vl j omega) exp(-j omega tau_v) Hnm
+        pr, pi = _cmul(Kv * c_v + kt * s_v, kt * c_v - Kv * s_v, hr, hi)
+        q = Km * (-w * w)  # Km (j omega)^2 Hv exp(-j omega tau_m) Hnm
+        xr, xi = _cmul(q * hv[k].real, q * hv[k].imag, c_m, -s_m)
+        xr, xi = _cmul(xr, xi, hr, hi)
+        er, ei = (pr - y_pe[k].real) * w_pe[k], (pi - y_pe[k].imag) * w_pe[k]
+        fr, fi = (xr - y_px[k].real) * w_px[k], (xi - y_px[k].imag) * w_px[k]
+        total += er**2 + ei**2 + fr**2 + fi**2
     return total
 
 
@@ -118,10 +131,11 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
     """``A = J^T J`` (7, 7) and ``g = J^T r`` (7,) of one problem, written into ``A``, ``g``.
 
     ``gv`` is ``(j omega)^2 Hv`` per frequency, ``dl`` the delays' cosines and sines at
-    ``th`` (as :func:`_chi2` writes them), ``jac`` (7,) complex work space. The derivatives
-    are those of :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on
-    columns 0, 1, 2, 5, 6, ``Hpx`` on 3, 4, 5, 6); the sums run over the frequencies in
-    order, ``Hpe``'s term before ``Hpx``'s, into the upper triangle, mirrored at the end.
+    ``th`` (as :func:`_chi2` writes them), ``jac`` (2, 7) work space (real and imaginary
+    parts). The derivatives are those of
+    :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on columns 0, 1,
+    2, 5, 6, ``Hpx`` on 3, 4, 5, 6); the sums run over the frequencies in order, ``Hpe``'s
+    term before ``Hpx``'s, into the upper triangle, mirrored at the end.
     """
     Kv, tvl, Km, z, wn = th[0], th[1], th[3], th[5], th[6]
     for a in range(_NP):
@@ -130,39 +144,61 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
             A[a, b] = 0.0
     for k in range(omega.size):
         w = omega[k]
-        jw = complex(0.0, w)
-        inv_d = _inverse_d(w, z, wn)
-        hnm = wn * wn * inv_d
-        dln_z = complex(0.0, -2.0 * wn * w) * inv_d
-        dln_wn = 2.0 / wn - complex(2.0 * wn, 2.0 * z * w) * inv_d
-        epe = complex(dl[k, 0], -dl[k, 1]) * hnm
-        base_pe = complex(1.0, tvl * w) * epe
-        hpe = Kv * base_pe
-        gpx = gv[k] * complex(dl[k, 2], -dl[k, 3]) * hnm
-        hpx = Km * gpx
+        ir, ii = _inverse_d(w, z, wn)
+        hr, hi = wn * wn * ir, wn * wn * ii  # Hnm
+        c = -2.0 * wn * w
+        zr, zi = -(c * ii), c * ir  # d ln H / d zeta_nm
+        nr, ni = _cmul(2.0 * wn, 2.0 * z * w, ir, ii)
+        nr, ni = 2.0 / wn - nr, -ni  # d ln H / d omega_nm
+        c_v, s_v = dl[k, 0], dl[k, 1]
+        er, ei = c_v * hr + s_v * hi, c_v * hi - s_v * hr  # exp(-j omega tau_v) Hnm
+        tw = tvl * w
+        br, bi = er - tw * ei, ei + tw * er  # (1 + tau_vl j omega) epe
+        pr, pi = Kv * br, Kv * bi  # Hpe
+        c_m, s_m = dl[k, 2], dl[k, 3]
+        gr, gi = _cmul(
+            gv[k].real * c_m + gv[k].imag * s_m, gv[k].imag * c_m - gv[k].real * s_m, hr, hi
+        )
+        xr, xi = Km * gr, Km * gi  # Hpx
         wp, wx = w_pe[k], w_px[k]
-        jac[0], jac[1], jac[2] = base_pe * wp, Kv * jw * epe * wp, -jw * hpe * wp
-        jac[5], jac[6] = hpe * dln_z * wp, hpe * dln_wn * wp
-        _accumulate(A, g, jac, (0, 1, 2, 5, 6), (hpe - y_pe[k]) * wp)
-        jac[3], jac[4] = gpx * wx, -jw * hpx * wx
-        jac[5], jac[6] = hpx * dln_z * wx, hpx * dln_wn * wx
-        _accumulate(A, g, jac, (3, 4, 5, 6), (hpx - y_px[k]) * wx)
+        kw = Kv * w
+        _set(jac, 0, br * wp, bi * wp)
+        _set(jac, 1, -(kw * ei) * wp, (kw * er) * wp)
+        _set(jac, 2, (w * pi) * wp, -(w * pr) * wp)
+        ar, ai = _cmul(pr, pi, zr, zi)
+        _set(jac, 5, ar * wp, ai * wp)
+        ar, ai = _cmul(pr, pi, nr, ni)
+        _set(jac, 6, ar * wp, ai * wp)
+        _accumulate(A, g, jac, (0, 1, 2, 5, 6), (pr - y_pe[k].real) * wp, (pi - y_pe[k].imag) * wp)
+        _set(jac, 3, gr * wx, gi * wx)
+        _set(jac, 4, (w * xi) * wx, -(w * xr) * wx)
+        ar, ai = _cmul(xr, xi, zr, zi)
+        _set(jac, 5, ar * wx, ai * wx)
+        ar, ai = _cmul(xr, xi, nr, ni)
+        _set(jac, 6, ar * wx, ai * wx)
+        _accumulate(A, g, jac, (3, 4, 5, 6), (xr - y_px[k].real) * wx, (xi - y_px[k].imag) * wx)
     for a in range(_NP):
         for b in range(a):
             A[a, b] = A[b, a]
 
 
 @numba.njit(cache=True)
-def _accumulate(A, g, jac, cols, e):
+def _set(jac, col, re, im):
+    """Column ``col`` of the weighted derivative ``jac`` (2, 7)."""
+    jac[0, col] = re
+    jac[1, col] = im
+
+
+@numba.njit(cache=True)
+def _accumulate(A, g, jac, cols, er, ei):
     """Add one frequency's ``Re(dH^H dH)`` to the upper triangle of ``A``, ``Re(dH^H e)`` to
-    ``g``, over the columns ``cols`` (``jac`` and ``e`` already weighted)."""
+    ``g``, over the columns ``cols`` (``jac`` and ``e = er + j ei`` already weighted)."""
     for a in cols:
-        ja = jac[a]
-        g[a] += ja.real * e.real + ja.imag * e.imag
+        ra, ia = jac[0, a], jac[1, a]
+        g[a] += ra * er + ia * ei
         for b in cols:
             if b >= a:
-                jb = jac[b]
-                A[a, b] += ja.real * jb.real + ja.imag * jb.imag
+                A[a, b] += ra * jac[0, b] + ia * jac[1, b]
 
 
 # ========================================================================== the 7x7 solve
@@ -319,7 +355,7 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
         np.empty((_NP, _NP)),
         np.empty(_NP),
         np.empty(_NP),
-        np.empty(_NP, dtype=np.complex128),
+        np.empty((2, _NP)),
         np.empty((nf, 4)),
         np.empty((nf, 4)),
         step_work,
