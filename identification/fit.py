@@ -89,12 +89,12 @@ from identification.fit_engine import (
     FitProblem,
     levenberg_marquardt,
     model_vaf,
-    normal_equations,
     pilot_model_jacobian,
     prepare_problem,
     residuals_and_jacobian,
     select_starts,
 )
+from identification.fit_kernel import fisher_kernel
 from identification.fit_results import PilotModelFit, PilotModelFitBatch
 from identification.fit_settings import DEFAULT_BOUNDS, FitSettings
 from identification.frf import FrequencyResponseEstimate
@@ -396,11 +396,12 @@ def _crlb(
 ) -> NDArray:
     """``diag(F^-1)`` (or the literal Eq. (A4) normalisation), ``nan`` where singular.
 
-    ``F`` is the Gauss-Newton matrix of the criterion (module notes); it is scaled to unit
+    ``F`` is the Gauss-Newton matrix of the criterion (module notes; the compiled
+    :func:`~identification.fit_kernel.fisher_kernel`); it is scaled to unit
     diagonal before the eigendecomposition, and an eigenvalue below 1e-12 of the largest
     counts as singular.
     """
-    F = normal_equations(theta, p, rows, tv1, tv2)[0]
+    F = fisher_kernel(theta, p.omega, p.y_pe, p.y_px, p.w_pe, p.w_px, rows, tv1, tv2)
     d = np.sqrt(np.clip(np.einsum("pii->pi", F), 1e-300, None))
     Fs = F / (d[:, :, None] * d[:, None, :])  # unit diagonal: well-conditioned eigenproblem
     w, V = np.linalg.eigh(Fs)

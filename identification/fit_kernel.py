@@ -65,7 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
 
-__all__ = ["chi2_kernel", "lm_kernel"]
+__all__ = ["chi2_kernel", "fisher_kernel", "lm_kernel"]
 
 _NP = 7
 #: Damping tries per iteration, start damping, its floor and the damping that ends a problem.
@@ -331,6 +331,18 @@ def _fit_one(th, run, gv, lo, hi, max_iter, ftol, xtol, work):
 
 
 @numba.njit(cache=True)
+def _vestibular(omega, tv1, tv2):
+    """``Hv`` of Eq. (19) and ``(j omega)^2 Hv`` per frequency (complex, (nf,) each)."""
+    hv = np.empty(omega.size, dtype=np.complex128)
+    gv = np.empty(omega.size, dtype=np.complex128)
+    for k in range(omega.size):
+        jw = complex(0.0, omega[k])
+        hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+        gv[k] = jw * jw * (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+    return hv, gv
+
+
+@numba.njit(cache=True)
 def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_iter, ftol, xtol):
     """Every problem of the batch in turn (``theta`` refined in place)."""
     P = theta.shape[0]
@@ -338,12 +350,7 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
     converged = np.zeros(P, dtype=np.bool_)
     n_it = np.zeros(P, dtype=np.int64)
     nf = omega.size
-    hv = np.empty(nf, dtype=np.complex128)  # Hv of Eq. (19)
-    gv = np.empty(nf, dtype=np.complex128)  # (j omega)^2 Hv
-    for k in range(nf):
-        jw = complex(0.0, omega[k])
-        hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
-        gv[k] = jw * jw * (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
+    hv, gv = _vestibular(omega, tv1, tv2)
     step_work = (
         np.empty(_NP, dtype=np.bool_),
         np.empty(_NP),
@@ -373,16 +380,29 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
 @numba.njit(cache=True)
 def _chi2_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
     """``chi^2`` of every parameter row against its run (:func:`_chi2`), shape (P,)."""
-    nf = omega.size
-    hv = np.empty(nf, dtype=np.complex128)  # Hv of Eq. (19), as in _lm_batch
-    for k in range(nf):
-        jw = complex(0.0, omega[k])
-        hv[k] = (1.0 + tv1 * jw) / (1.0 + tv2 * jw)
-    dl = np.empty((nf, 4))
+    hv = _vestibular(omega, tv1, tv2)[0]
+    dl = np.empty((omega.size, 4))
     out = np.empty(theta.shape[0])
     for i in range(theta.shape[0]):
         r = rows[i]
         out[i] = _chi2(theta[i], omega, hv, y_pe[r], y_px[r], w_pe[r], w_px[r], dl)
+    return out
+
+
+@numba.njit(cache=True)
+def _fisher_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
+    """``J^T J`` of every parameter row against its run (:func:`_normal_equations`)."""
+    hv, gv = _vestibular(omega, tv1, tv2)
+    dl = np.empty((omega.size, 4))
+    g = np.empty(_NP)
+    jac = np.empty((2, _NP))
+    out = np.empty((theta.shape[0], _NP, _NP))
+    for i in range(theta.shape[0]):
+        r = rows[i]
+        _chi2(theta[i], omega, hv, y_pe[r], y_px[r], w_pe[r], w_px[r], dl)  # the delays
+        _normal_equations(
+            theta[i], omega, gv, y_pe[r], y_px[r], w_pe[r], w_px[r], dl, out[i], g, jac
+        )
     return out
 
 
@@ -456,6 +476,41 @@ def chi2_kernel(
     """
     th, om, ys, ws, rw = _problems(theta, omega, y_pe, y_px, w_pe, w_px, rows)
     return _chi2_batch(th, om, *ys, *ws, rw, float(tv1), float(tv2))
+
+
+def fisher_kernel(
+    theta: ArrayLike,
+    omega: ArrayLike,
+    y_pe: ArrayLike,
+    y_px: ArrayLike,
+    w_pe: ArrayLike,
+    w_px: ArrayLike,
+    rows: ArrayLike,
+    tv1: float,
+    tv2: float,
+) -> NDArray[np.float64]:
+    """Gauss-Newton matrices ``J^T J`` of ``P`` parameter rows: the Fisher information ``F``.
+
+    Equal to ``identification.fit_engine.normal_equations(...)[0]`` to rounding (the kernel's
+    own normal equations; :mod:`identification.fit`, Eq. (A4)).
+
+    Parameters
+    ----------
+    theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2
+        As in :func:`chi2_kernel`.
+
+    Returns
+    -------
+    ndarray, shape (P, 7, 7)
+        ``Re sum dH^H (1 / sigma^2) dH`` over both responses.
+
+    Raises
+    ------
+    InputError
+        For arrays of other shapes or rows outside ``[0, R)``.
+    """
+    th, om, ys, ws, rw = _problems(theta, omega, y_pe, y_px, w_pe, w_px, rows)
+    return _fisher_batch(th, om, *ys, *ws, rw, float(tv1), float(tv2))
 
 
 def lm_kernel(

@@ -359,3 +359,21 @@ def test_the_kernel_cost_equals_chi_square():
     assert_allclose(got, chi_square(theta, p, rows, 0.2, 4.0), rtol=1e-12)
     with pytest.raises(InputError, match="rows must be 40 run indices"):
         fit_kernel.chi2_kernel(theta, OMEGA, p.y_pe, p.y_px, p.w_pe, p.w_px, rows + 8, 0.2, 4.0)
+
+
+def test_the_kernel_fisher_matrix_equals_the_normal_equations():
+    """fisher_kernel (the F of the CRLB) against fit_engine's numpy J^T J."""
+    p = prepare_problem(OMEGA, *_noisy(8, 0.1, seed=5), batched=True)
+    rng = np.random.default_rng(6)
+    theta = PilotModelParameters().fit_vector() * rng.uniform(0.5, 1.5, (40, 7))
+    rows = rng.integers(0, 8, 40)
+    got = fit_kernel.fisher_kernel(theta, OMEGA, p.y_pe, p.y_px, p.w_pe, p.w_px, rows, 0.2, 4.0)
+    want = normal_equations(theta, p, rows, 0.2, 4.0)[0]
+    # sums of the same products in another order: equal to rounding of the largest terms
+    scale = np.sqrt(np.einsum("pii->pi", want))
+    assert_allclose(
+        got / (scale[:, :, None] * scale[:, None, :]),
+        want / (scale[:, :, None] * scale[:, None, :]),
+        rtol=0,
+        atol=1e-13,
+    )
