@@ -358,9 +358,10 @@ def arx_fit(
     -------
     ArxModel
         For 2-D signals a batch model (leading runs axis on ``theta``, ``P``, ...). The runs
-        are fitted separately with a batched QR (``numpy.linalg.qr`` on stacked matrices) in
-        blocks of about 4 MiB: 10,000 runs of 800 samples with the recommended orders in about
-        4 s on one core (``benchmarks/bench_arx.py``).
+        are fitted separately, each run's regression built and factored in a cache-resident
+        buffer (:func:`~identification.tsqr.lagged_r`): 10,000 runs of 800 samples with the
+        study's orders (5, 8, 8, 4, 3) in about 1.5 s on one (shared) core
+        (``benchmarks/bench_arx.py``).
 
     Raises
     ------
