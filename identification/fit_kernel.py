@@ -8,9 +8,15 @@ the ``chi^2`` of :mod:`identification.fit` (weighted complex errors of ``Hpe`` a
 the model and its derivatives are those of
 :func:`identification.fit_engine.pilot_model_jacobian` (Eqs. (19), (20)), written out per
 frequency in real arithmetic where that is cheaper (``1 / D`` from ``|D|^2``, the delays from
-``cos`` and ``sin``): equal to the numpy expressions to rounding, not bit for bit. The cost
-evaluation that accepts a step keeps its delays' cosines and sines, and the next iteration's
-normal equations use them instead of computing them again (the same numbers).
+``cos`` and ``sin``, these by vectorised polynomials within one ulp of libm's): equal to the
+numpy expressions to rounding, not bit for bit. The cost evaluation that accepts a step keeps
+its delays' cosines and sines, and the next iteration's normal equations use them instead of
+computing them again (the same numbers). :func:`chi2_kernel` (the costs of the grid starts)
+and :func:`fisher_kernel` (the ``F`` of the CRLB) give the same compiled criterion and normal
+equations to :mod:`identification.fit_engine` and :mod:`identification.fit`.
+
+Long module: the delays, the model, the 7x7 solve, the method and its three entry points
+share private compiled functions (one numba cache, one set of rounding rules).
 
 The method, per problem
 -----------------------
@@ -79,6 +85,65 @@ _TINY = float(np.finfo(float).tiny)
 _COST_ZERO = 1e-30
 
 
+# ============================================================================= the delays
+#: Cody-Waite reduction by pi / 2 in three parts (fdlibm's ``pio2_1``, ``pio2_1t`` split: the
+#: first two have 33 significant bits, so ``n P1`` and ``n P2`` are exact for ``|n| < 2^20``).
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+#: Arguments beyond this [rad] take libm's cos and sin instead (reduction exact far beyond).
+_REDUCE_MAX = 1e5
+#: fdlibm's minimax coefficients of ``sin`` (x^3 ... x^13) and ``cos`` (x^4 ... x^14) on
+#: ``[-pi/4, pi/4]``.
+_S = (
+    -1.66666666666666324348e-01,
+    8.33333333332248946124e-03,
+    -1.98412698298579493134e-04,
+    2.75573137070700676789e-06,
+    -2.50507602534068634195e-08,
+    1.58969099521155010221e-10,
+)
+_C = (
+    4.16666666666666019037e-02,
+    -1.38888888888741095749e-03,
+    2.48015872894767294178e-05,
+    -2.75573143513906633035e-07,
+    2.08757232129817482790e-09,
+    -1.13596475577881948265e-11,
+)
+
+
+@numba.njit(cache=True)
+def _sincos(omega, tau, c, s):
+    """``cos(omega tau)`` and ``sin(omega tau)`` into ``c``, ``s`` (nf,), within 1 ulp of 1.
+
+    Branch-free reduction and polynomials that the compiler vectorises over the frequencies
+    (four times faster here than libm's ``cos`` and ``sin`` one by one; equal to them within
+    one unit in the last place of 1, absolute). Arguments beyond ``_REDUCE_MAX`` or not finite
+    take libm's functions.
+    """
+    P1, P2, P3 = _PIO2
+    S1, S2, S3, S4, S5, S6 = _S
+    C1, C2, C3, C4, C5, C6 = _C
+    far = False
+    for k in range(omega.size):
+        x = omega[k] * tau
+        far |= not (abs(x) <= _REDUCE_MAX)
+        n = np.rint(x * _TWO_OVER_PI)
+        r = ((x - n * P1) - n * P2) - n * P3
+        z = r * r
+        sp = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
+        cp = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))
+        q = np.int64(n) & 3  # x = n pi / 2 + r: the quadrant
+        odd = (q & 1) == 1
+        sv, cv = (cp, sp) if odd else (sp, cp)
+        s[k] = -sv if q >= 2 else sv
+        c[k] = -cv if q == 1 or q == 2 else cv
+    if far:
+        for k in range(omega.size):
+            c[k] = math.cos(omega[k] * tau)
+            s[k] = math.sin(omega[k] * tau)
+
+
 # ============================================================================= the model
 # Complex numbers as (real, imaginary) pairs: a real factor then costs two products instead
 # of the six of numba's complex product with a zero imaginary part (the same values for finite
@@ -105,14 +170,16 @@ def _chi2(th, omega, hv, y_pe, y_px, w_pe, w_px, dl):
     ``hv`` is ``Hv`` of Eq. (19) per frequency; the model of
     :func:`identification.pilot_model.pilot_model_frf` with ``Hnm = omega_nm^2 (1 / D)``.
     The delays' ``cos(omega tau_v)``, ``sin(omega tau_v)``, ``cos(omega tau_m)``,
-    ``sin(omega tau_m)`` are written into ``dl`` (nf, 4), for the normal equations at ``th``.
+    ``sin(omega tau_m)`` are written into ``dl`` (4, nf) (:func:`_sincos`), for the normal
+    equations at ``th``.
     """
     Kv, tvl, tv, Km, tm, z, wn = th[0], th[1], th[2], th[3], th[4], th[5], th[6]
+    _sincos(omega, tv, dl[0], dl[1])
+    _sincos(omega, tm, dl[2], dl[3])
     total = 0.0
     for k in range(omega.size):
         w = omega[k]
-        c_v, s_v, c_m, s_m = math.cos(w * tv), math.sin(w * tv), math.cos(w * tm), math.sin(w * tm)
-        dl[k, 0], dl[k, 1], dl[k, 2], dl[k, 3] = c_v, s_v, c_m, s_m
+        c_v, s_v, c_m, s_m = dl[0, k], dl[1, k], dl[2, k], dl[3, k]
         ir, ii = _inverse_d(w, z, wn)
         hr, hi = wn * wn * ir, wn * wn * ii  # Hnm
         kt = Kv * (tvl * w)  # Kv (1 + tau_vl j omega) exp(-j omega tau_v) Hnm
@@ -150,12 +217,12 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
         zr, zi = -(c * ii), c * ir  # d ln H / d zeta_nm
         nr, ni = _cmul(2.0 * wn, 2.0 * z * w, ir, ii)
         nr, ni = 2.0 / wn - nr, -ni  # d ln H / d omega_nm
-        c_v, s_v = dl[k, 0], dl[k, 1]
+        c_v, s_v = dl[0, k], dl[1, k]
         er, ei = c_v * hr + s_v * hi, c_v * hi - s_v * hr  # exp(-j omega tau_v) Hnm
         tw = tvl * w
         br, bi = er - tw * ei, ei + tw * er  # (1 + tau_vl j omega) epe
         pr, pi = Kv * br, Kv * bi  # Hpe
-        c_m, s_m = dl[k, 2], dl[k, 3]
+        c_m, s_m = dl[2, k], dl[3, k]
         gr, gi = _cmul(
             gv[k].real * c_m + gv[k].imag * s_m, gv[k].imag * c_m - gv[k].real * s_m, hr, hi
         )
@@ -363,8 +430,8 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
         np.empty(_NP),
         np.empty(_NP),
         np.empty((2, _NP)),
-        np.empty((nf, 4)),
-        np.empty((nf, 4)),
+        np.empty((4, nf)),
+        np.empty((4, nf)),
         step_work,
     )
     for i in range(P):
@@ -381,7 +448,7 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
 def _chi2_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
     """``chi^2`` of every parameter row against its run (:func:`_chi2`), shape (P,)."""
     hv = _vestibular(omega, tv1, tv2)[0]
-    dl = np.empty((omega.size, 4))
+    dl = np.empty((4, omega.size))
     out = np.empty(theta.shape[0])
     for i in range(theta.shape[0]):
         r = rows[i]
@@ -393,7 +460,7 @@ def _chi2_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
 def _fisher_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
     """``J^T J`` of every parameter row against its run (:func:`_normal_equations`)."""
     hv, gv = _vestibular(omega, tv1, tv2)
-    dl = np.empty((omega.size, 4))
+    dl = np.empty((4, omega.size))
     g = np.empty(_NP)
     jac = np.empty((2, _NP))
     out = np.empty((theta.shape[0], _NP, _NP))

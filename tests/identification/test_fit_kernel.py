@@ -377,3 +377,22 @@ def test_the_kernel_fisher_matrix_equals_the_normal_equations():
         rtol=0,
         atol=1e-13,
     )
+
+
+def test_the_delays_cosines_and_sines_equal_libm():
+    """The kernel's vectorised cos/sin against numpy's (libm) over the study's range of
+    omega tau, across quadrant edges and zeros, and beyond the reduction's range."""
+    rng = np.random.default_rng(7)
+    x = np.concatenate(
+        [rng.uniform(-60.0, 60.0, 20_000), np.arange(-40, 41) * np.pi / 4, [0.0, -0.0]]
+    )
+    far = np.array([2e5, -3e7, 1e12, np.inf, np.nan])
+    for arg in (x, far):
+        c, s = np.empty(arg.size), np.empty(arg.size)
+        fit_kernel._sincos(arg, 1.0, c, s)
+        # fdlibm's polynomials after an exact reduction: within one unit in the last place
+        # of 1 (absolute; both functions are bounded by 1)
+        with np.errstate(invalid="ignore"):  # numpy warns on cos(inf): NaN, as the kernel's
+            want_c, want_s = np.cos(arg), np.sin(arg)
+        assert_allclose(c, want_c, rtol=0, atol=np.spacing(1.0))
+        assert_allclose(s, want_s, rtol=0, atol=np.spacing(1.0))
