@@ -297,7 +297,8 @@ def arx_frf_covariance(arx: ArxResult, run: int = 0) -> NDArray[np.float64]:
     w = np.asarray(arx.estimate.omega, dtype=float)
     _, _, ge, gx = model._frf_and_gradient(w)  # (p, nf) each: the sensitivity of Eq. (18)
     g = np.concatenate([ge.real, ge.imag, gx.real, gx.imag], axis=-1)  # (p, 4 nf)
-    return g.T @ model.P @ g
+    c = g.T @ model.P @ g
+    return 0.5 * (c + c.T)  # symmetric exactly (the products' rounding is not)
 
 
 def _working_signals(
