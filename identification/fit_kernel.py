@@ -9,10 +9,11 @@ the model and its derivatives are those of
 :func:`identification.fit_engine.pilot_model_jacobian` (Eqs. (19), (20)), written out per
 frequency in real arithmetic where that is cheaper (``1 / D`` from ``|D|^2``, the delays from
 ``cos`` and ``sin``, these by vectorised polynomials within one ulp of libm's): equal to the
-numpy expressions to rounding, not bit for bit. The cost evaluation that accepts a step keeps
-its delays' cosines and sines, and the next iteration's normal equations use them instead of
-computing them again (the same numbers). :func:`chi2_kernel` (the costs of the grid starts)
-and :func:`fisher_kernel` (the ``F`` of the CRLB) give the same compiled criterion and normal
+numpy expressions to rounding, not bit for bit (the sums of ``J^T J`` in the order that the
+compiler vectorises). The cost evaluation that accepts a step keeps its delays' cosines and
+sines, and the next iteration's normal equations use them instead of computing them again
+(the same numbers). :func:`chi2_kernel` (the costs of the grid starts) and
+:func:`fisher_kernel` (the ``F`` of the CRLB) give the same compiled criterion and normal
 equations to :mod:`identification.fit_engine` and :mod:`identification.fit`.
 
 Long module: the delays, the model, the 7x7 solve, the method and its three entry points
@@ -198,18 +199,51 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
     """``A = J^T J`` (7, 7) and ``g = J^T r`` (7,) of one problem, written into ``A``, ``g``.
 
     ``gv`` is ``(j omega)^2 Hv`` per frequency, ``dl`` the delays' cosines and sines at
-    ``th`` (as :func:`_chi2` writes them), ``jac`` (2, 7) work space (real and imaginary
-    parts). The derivatives are those of
+    ``th`` (as :func:`_chi2` writes them), ``jac`` (11, 2 nf) work space: the weighted
+    derivatives and residuals (:func:`_jacobian_rows`). The derivatives are those of
     :func:`identification.fit_engine.pilot_model_jacobian` (``Hpe`` depends on columns 0, 1,
-    2, 5, 6, ``Hpx`` on 3, 4, 5, 6); the sums run over the frequencies in order, ``Hpe``'s
-    term before ``Hpx``'s, into the upper triangle, mirrored at the end.
+    2, 5, 6, ``Hpx`` on 3, 4, 5, 6).
     """
-    Kv, tvl, Km, z, wn = th[0], th[1], th[3], th[5], th[6]
+    _jacobian_rows(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, jac)
+    pe = (0, 1, 2, 5, 6)
+    px = (3, 4, 5, 6)
     for a in range(_NP):
         g[a] = 0.0
         for b in range(_NP):
             A[a, b] = 0.0
-    for k in range(omega.size):
+    for a in range(5):
+        g[pe[a]] += _dot(jac[a], jac[5])
+        for b in range(a, 5):
+            A[pe[a], pe[b]] += _dot(jac[a], jac[b])
+    for a in range(4):
+        g[px[a]] += _dot(jac[6 + a], jac[10])
+        for b in range(a, 4):
+            A[px[a], px[b]] += _dot(jac[6 + a], jac[6 + b])
+    for a in range(_NP):
+        for b in range(a):
+            A[a, b] = A[b, a]
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _dot(u, v):
+    """``u . v``, summed in whatever order the compiler vectorises (equal to rounding)."""
+    s = 0.0
+    for i in range(u.size):
+        s += u[i] * v[i]
+    return s
+
+
+@numba.njit(cache=True)
+def _jacobian_rows(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, jac):
+    """The weighted derivatives and residuals of one problem as rows of ``jac`` (11, 2 nf).
+
+    Rows 0-4: ``Hpe``'s derivatives by columns 0, 1, 2, 5, 6, row 5 its residual; rows 6-9:
+    ``Hpx``'s by columns 3, 4, 5, 6, row 10 its residual; each row the real parts at the
+    ``nf`` frequencies, then the imaginary parts (so that ``Re(u^H v)`` is a dot product).
+    """
+    Kv, tvl, Km, z, wn = th[0], th[1], th[3], th[5], th[6]
+    nf = omega.size
+    for k in range(nf):
         w = omega[k]
         ir, ii = _inverse_d(w, z, wn)
         hr, hi = wn * wn * ir, wn * wn * ii  # Hnm
@@ -229,49 +263,28 @@ def _normal_equations(th, omega, gv, y_pe, y_px, w_pe, w_px, dl, A, g, jac):
         xr, xi = Km * gr, Km * gi  # Hpx
         wp, wx = w_pe[k], w_px[k]
         kw = Kv * w
-        _set(jac, 0, br * wp, bi * wp)
-        _set(jac, 1, -(kw * ei) * wp, (kw * er) * wp)
-        _set(jac, 2, (w * pi) * wp, -(w * pr) * wp)
+        jac[0, k], jac[0, nf + k] = br * wp, bi * wp
+        jac[1, k], jac[1, nf + k] = -(kw * ei) * wp, (kw * er) * wp
+        jac[2, k], jac[2, nf + k] = (w * pi) * wp, -(w * pr) * wp
         ar, ai = _cmul(pr, pi, zr, zi)
-        _set(jac, 5, ar * wp, ai * wp)
+        jac[3, k], jac[3, nf + k] = ar * wp, ai * wp
         ar, ai = _cmul(pr, pi, nr, ni)
-        _set(jac, 6, ar * wp, ai * wp)
-        _accumulate(A, g, jac, (0, 1, 2, 5, 6), (pr - y_pe[k].real) * wp, (pi - y_pe[k].imag) * wp)
-        _set(jac, 3, gr * wx, gi * wx)
-        _set(jac, 4, (w * xi) * wx, -(w * xr) * wx)
+        jac[4, k], jac[4, nf + k] = ar * wp, ai * wp
+        jac[5, k], jac[5, nf + k] = (pr - y_pe[k].real) * wp, (pi - y_pe[k].imag) * wp
+        jac[6, k], jac[6, nf + k] = gr * wx, gi * wx
+        jac[7, k], jac[7, nf + k] = (w * xi) * wx, -(w * xr) * wx
         ar, ai = _cmul(xr, xi, zr, zi)
-        _set(jac, 5, ar * wx, ai * wx)
+        jac[8, k], jac[8, nf + k] = ar * wx, ai * wx
         ar, ai = _cmul(xr, xi, nr, ni)
-        _set(jac, 6, ar * wx, ai * wx)
-        _accumulate(A, g, jac, (3, 4, 5, 6), (xr - y_px[k].real) * wx, (xi - y_px[k].imag) * wx)
-    for a in range(_NP):
-        for b in range(a):
-            A[a, b] = A[b, a]
-
-
-@numba.njit(cache=True)
-def _set(jac, col, re, im):
-    """Column ``col`` of the weighted derivative ``jac`` (2, 7)."""
-    jac[0, col] = re
-    jac[1, col] = im
-
-
-@numba.njit(cache=True)
-def _accumulate(A, g, jac, cols, er, ei):
-    """Add one frequency's ``Re(dH^H dH)`` to the upper triangle of ``A``, ``Re(dH^H e)`` to
-    ``g``, over the columns ``cols`` (``jac`` and ``e = er + j ei`` already weighted)."""
-    for a in cols:
-        ra, ia = jac[0, a], jac[1, a]
-        g[a] += ra * er + ia * ei
-        for b in cols:
-            if b >= a:
-                A[a, b] += ra * jac[0, b] + ia * jac[1, b]
+        jac[9, k], jac[9, nf + k] = ar * wx, ai * wx
+        jac[10, k], jac[10, nf + k] = (xr - y_px[k].real) * wx, (xi - y_px[k].imag) * wx
 
 
 # ========================================================================== the 7x7 solve
 @numba.njit(cache=True)
 def _solve(N, b, x):
-    """Solve ``N x = b`` by Gaussian elimination with partial pivoting (``N``, ``b`` destroyed).
+    """Solve ``N x = b`` (7 x 7) by Gaussian elimination with partial pivoting (``N``, ``b``
+    destroyed).
 
     Returns
     -------
@@ -279,7 +292,7 @@ def _solve(N, b, x):
         ``False`` where a pivot is zero or not finite or ``x`` is not finite (``x`` then
         undefined): the system cannot be solved.
     """
-    n = b.size
+    n = _NP  # a constant: the compiler unrolls the loops
     for j in range(n):
         p = j
         best = abs(N[j, j])
@@ -429,7 +442,7 @@ def _lm_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2, lo, hi, max_
         np.empty((_NP, _NP)),
         np.empty(_NP),
         np.empty(_NP),
-        np.empty((2, _NP)),
+        np.empty((11, 2 * nf)),
         np.empty((4, nf)),
         np.empty((4, nf)),
         step_work,
@@ -462,7 +475,7 @@ def _fisher_batch(theta, omega, y_pe, y_px, w_pe, w_px, rows, tv1, tv2):
     hv, gv = _vestibular(omega, tv1, tv2)
     dl = np.empty((4, omega.size))
     g = np.empty(_NP)
-    jac = np.empty((2, _NP))
+    jac = np.empty((11, 2 * omega.size))
     out = np.empty((theta.shape[0], _NP, _NP))
     for i in range(theta.shape[0]):
         r = rows[i]
