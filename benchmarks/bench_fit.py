@@ -12,11 +12,11 @@ a first call on one run, which compiles the Levenberg-Marquardt kernel
 (:mod:`identification.fit_kernel`) or loads it from numba's cache.
 
 Measured with the defaults on a shared 2-core machine (``OPENBLAS_NUM_THREADS=1``): the batch
-0.97 s (0.10 ms/run; 2.07 s before the kernel reused the accepted step's delays, computed
-them by vectorised polynomials and ranked the grid starts with its compiled cost; the numpy
-Levenberg-Marquardt loop the kernel replaced took 4.18 s), the first call 0.19 s from the
-cache, the scipy loop 13.4 ms/run (134 s extrapolated, 139x); agreement max 3.1e-07, median
-3.8e-09.
+0.75 s (0.07 ms/run; 2.07 s before the kernel reused the accepted step's delays, computed
+them by vectorised polynomials, summed ``J^T J`` by vectorised dot products and ranked the
+grid starts with its compiled cost; the numpy Levenberg-Marquardt loop the kernel replaced
+took 4.18 s), the first call 0.17 s from the cache, the scipy loop 13.0 ms/run (130 s
+extrapolated, 174x); agreement max 3.1e-07, median 3.8e-09.
 
 Run: ``.venv/bin/python benchmarks/bench_fit.py [runs] [n_loop]``
 """
