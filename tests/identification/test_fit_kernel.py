@@ -19,9 +19,16 @@ from numpy.testing import assert_allclose
 from identification import fit_kernel
 from identification.errors import InputError
 from identification.fit import FitSettings, fit_pilot_model, fit_pilot_model_batch
-from identification.fit_engine import chi_square, normal_equations, prepare_problem, select_starts
+from identification.fit_engine import (
+    _grid_starts,
+    chi_square,
+    normal_equations,
+    prepare_problem,
+    select_starts,
+)
 from identification.fit_kernel import lm_kernel
 from identification.pilot_model import PilotModelParameters, pilot_model_frf
+from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 
 #: Noise-free data: the solver stops on relative tolerances 1e-10 of cost and step
 #: (FitSettings), which leaves the parameters within about 1e-10 relative of the minimum.
@@ -317,6 +324,7 @@ import numpy as np
 from identification import fit_kernel
 from identification.fit import FitSettings
 from identification.pilot_model import PilotModelParameters, pilot_model_frf
+from mlid_env.forcing import PAPER_DISTURBANCE, PAPER_TARGET
 s, th = FitSettings(), PilotModelParameters().fit_vector()
 w = np.geomspace(0.4, 25.0, 20)
 hpe, hpx = pilot_model_frf(th, w)
@@ -396,3 +404,17 @@ def test_the_delays_cosines_and_sines_equal_libm():
             want_c, want_s = np.cos(arg), np.sin(arg)
         assert_allclose(c, want_c, rtol=0, atol=np.spacing(1.0))
         assert_allclose(s, want_s, rtol=0, atol=np.spacing(1.0))
+
+
+def test_the_grid_starts_ranked_by_the_kernel_cost_are_numpys():
+    """select_starts ranks the grid by chi2_kernel: the same chosen grid points as a ranking by
+    fit_engine's numpy chi_square, on 200 noisy runs at the paper's 24 input frequencies."""
+    omega = np.sort(np.concatenate([PAPER_DISTURBANCE.omega, PAPER_TARGET.omega]))
+    p = prepare_problem(omega, *_noisy(200, 0.1, seed=8, omega=omega), batched=True)
+    s = FitSettings()
+    grid = _grid_starts(p, 0.1, 6.0, s)
+    R, nz = grid.shape[:2]
+    numpy_cost = chi_square(grid.reshape(-1, 7), p, np.repeat(np.arange(R), nz), 0.1, 6.0)
+    best = np.argsort(numpy_cost.reshape(R, nz), axis=1)[:, : s.n_refine]
+    want = np.take_along_axis(grid, best[..., None], axis=1)
+    np.testing.assert_array_equal(select_starts(p, 0.1, 6.0, s, None), want)
