@@ -3,8 +3,9 @@ r"""The solver behind :mod:`identification.fit`: residuals, Jacobians, starts, b
 Everything here works on a :class:`FitProblem` (estimates and weights of ``R`` runs at ``nf``
 frequencies) and on parameter arrays of shape ``(P, 7)`` whose row ``i`` belongs to run
 ``rows[i]``, so that many runs and many starts per run are solved in one call: the residuals,
-Jacobians and starts in numpy operations over all rows, the Levenberg-Marquardt refinement in
-a compiled kernel that solves one row after another (:mod:`identification.fit_kernel`). The
+Jacobians and starts in numpy operations over all rows (the grid starts ranked by the
+kernel's compiled cost), the Levenberg-Marquardt refinement in a compiled kernel that solves
+one row after another (:mod:`identification.fit_kernel`). The
 model itself is :func:`identification.pilot_model.pilot_model_frf`; the
 criterion, the CRLB and the public entry points are documented in :mod:`identification.fit`.
 
