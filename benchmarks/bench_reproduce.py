@@ -10,11 +10,11 @@ sampled from ``/proc``).
 ``fc_identify`` and ``arx_identify`` of that run, and ``fit_pilot_model`` (scipy
 ``least_squares``) for each estimate; timed on ``--baseline-runs`` runs and extrapolated.
 
-*dask* (``--dask-runs``, default 2,000; 0 skips it; needs ``mlid[dask]``): the same study
-through the process pool, through a Dask ``LocalCluster`` of one worker per core (cluster
-start included), and through the cluster again with one worker killed (SIGKILL) as the first
-chunk is stored; prints the wall times side by side and whether the three ``table3.csv``
-files are byte-identical.
+*dask* (``--dask-runs``, default 2,000, in chunks of 500; 0 skips it; needs ``mlid[dask]``):
+the same study through the process pool, through a Dask ``LocalCluster`` of one worker per
+core (cluster start included), and through the cluster again with a busy worker killed
+(SIGKILL) as the first chunk is stored while another runs; prints the wall times side by
+side and whether the three ``table3.csv`` files are byte-identical.
 
 *report* (``--report-repeats K``, default 3): the study's report written again ``K`` times
 into the same folder (the figures drawn, the tables computed); prints each wall time and
@@ -165,7 +165,9 @@ def dask_against_pool(runs: int) -> None:
     from mlid.report import write_report
     from mlid.study import StudySettings, dask_executor, run_study
 
-    settings = StudySettings(runs=runs)
+    # Chunks of 500 runs (all three studies alike): with chunks of 1,000 the two workers'
+    # chunks of a 2,000-run study finish together, and no worker is busy to be killed.
+    settings = StudySettings(runs=runs, chunk_size=min(500, runs))
     tables, walls = {}, {}
 
     def one(label: str, make: object, kill: bool = False) -> None:
@@ -177,6 +179,8 @@ def dask_against_pool(runs: int) -> None:
                 def on_chunk(index: int) -> None:
                     if kill and not killed:
                         busy = [w for w, t in ex.client.processing().items() if t]
+                        if not busy:  # every other chunk done already: try at the next one
+                            return
                         pid = ex.client.run(os.getpid, workers=busy[:1])[busy[0]]
                         os.kill(pid, signal.SIGKILL)
                         killed.append(pid)
@@ -187,13 +191,13 @@ def dask_against_pool(runs: int) -> None:
             with open(os.path.join(tmp, "table3.csv"), "rb") as fh:
                 tables[label] = fh.read()
             if kill and not killed:
-                print(f"  ({label}: no worker was busy when the first chunk was stored)")
+                print(f"  ({label}: no worker was busy when a chunk was stored)")
 
     from contextlib import nullcontext
 
     one("process pool", lambda: nullcontext(None))
     one("dask LocalCluster", lambda: dask_executor())
-    one("dask, a busy worker killed at chunk 1", lambda: dask_executor(), kill=True)
+    one("dask, a busy worker killed (SIGKILL)", lambda: dask_executor(), kill=True)
     print(f"Dask against the process pool, {runs} runs (study + report, cluster start included):")
     first = next(iter(tables.values()))
     for label, wall in walls.items():
