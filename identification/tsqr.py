@@ -2,20 +2,31 @@
 
 Every least-squares problem of the polynomial models -- the ARX fit (Eq. 12), the order
 search, the prediction-error covariance and the initial conditions of a simulation -- is
-solved from the ``R`` factor of ``[Phi | y]``. Two routines compute it, both Householder QR
-(backward stable; the normal equations are never formed):
+solved from the ``R`` factor of ``[Phi | y]``, by Householder QR (backward stable; the normal
+equations are never formed):
 
 * :func:`tsqr_r` -- LAPACK's QR (``numpy.linalg.qr``) in a blocked, tall-skinny form, for
-  any shape;
-* :func:`householder_r` -- a compiled (numba) Householder QR that keeps only ``R``, for many
-  small problems at once (the batched ARX fit: about four times faster than :func:`tsqr_r`
-  on 1000 matrices of 789 x 22, equal to rounding).
+  any shape: the order search, the PEM covariance and the initial conditions;
+* :func:`lagged_r` -- the ARX fit's QR: a compiled (numba) Householder QR that keeps only
+  ``R``, of regressions of lagged signal copies built run by run in one cache-resident
+  buffer, so a batch's matrices are never stored;
+* :func:`householder_r` -- the same compiled QR of matrices already assembled. It has no
+  caller in the package: it is the building block that the tests check against LAPACK
+  (equal to rounding, signs included) and :func:`lagged_r` against (bit for bit), and the
+  entry point for a batch of small matrices of any other form.
 
 :func:`lstsq_from_r` then gives the solution, the residual sum of squares and the unscaled
 covariance ``R_11^{-1} R_11^{-T}`` by compiled triangular solves (Ljung 1999, Sec. 10.1).
+
+The compiled routines are called with arguments of fixed types -- C-contiguous read-only
+float64 views of the inputs (no copy where the input already is one), fresh output arrays
+and Python ints -- so that one compiled version serves every call, whatever the inputs'
+flags or layout (:func:`lagged_r`: one per number of signals).
 """
 
 from __future__ import annotations
+
+import operator
 
 import numba
 import numpy as np
@@ -73,8 +84,7 @@ def householder_r(X: NDArray[np.float64], *, overwrite: bool = False) -> NDArray
     column to every matrix, keeping only ``R``: the factor equals ``numpy.linalg.qr(X,
     mode="r")`` to rounding, signs included. The work is done on each matrix's columns as
     contiguous vectors, so the fastest input is a column-major one -- the transposed view of a
-    C-contiguous ``(..., k, N)`` array, as :func:`identification.arx._regression` builds it;
-    other layouts are copied into it first.
+    C-contiguous ``(..., k, N)`` array; other layouts are copied into it first.
 
     Parameters
     ----------
@@ -82,7 +92,7 @@ def householder_r(X: NDArray[np.float64], *, overwrite: bool = False) -> NDArray
         Tall matrices (``N >= k``), leading axes batched (runs).
     overwrite : bool
         Allow the factorisation to destroy ``X`` when it is already in the column-major
-        layout (no copy); else ``X`` is left unchanged.
+        layout and writable (no copy); else ``X`` is left unchanged.
 
     Returns
     -------
@@ -99,7 +109,7 @@ def householder_r(X: NDArray[np.float64], *, overwrite: bool = False) -> NDArray
         raise InputError(f"householder_r needs tall matrices (..., N, k), N >= k; got {X.shape}")
     *lead, N, k = X.shape
     T = np.swapaxes(X, -1, -2)
-    if overwrite and T.flags.c_contiguous:
+    if overwrite and T.flags.c_contiguous and T.flags.writeable:
         T = T.reshape(-1, k, N)
     else:
         T = np.array(T, order="C").reshape(-1, k, N)
@@ -110,16 +120,35 @@ def householder_r(X: NDArray[np.float64], *, overwrite: bool = False) -> NDArray
     return np.ldexp(R, e[:, None, :]).reshape(*lead, k, k)
 
 
+#: Range of the exponents of :func:`_exponents`: both ``2**e`` and ``2**-e`` are then normal
+#: numbers (``2**1023`` would be finite, but ``2**-1023`` is subnormal).
+_MIN_EXP, _MAX_EXP = -1022, 1022
+
+
 def _exponents(amax: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Binary exponents ``e`` with ``amax * 2**-e`` in [0.5, 1) (0 for zero or non-finite).
+    """Binary exponents ``e`` of column maxima: ``amax * 2**-e`` in [0.5, 1) for normal ``amax``.
 
     Scaling a column by a power of two is exact, and Householder QR commutes with it
     (``R(X D) = R(X) D`` bit for bit), so the compiled QR works on columns of largest entry
     near one: its sums of squares never under- or overflow, whatever order the compiler sums
-    them in.
+    them in. ``e`` is clipped to ``[-1022, 1022]``, so that ``2**-e`` and ``2**e`` stay finite
+    (``2**1074`` is not): a column of subnormal largest entry (``< 2**-1022``) is then scaled,
+    exactly, to a largest entry in ``[2**-52, 0.5)``, and one of largest entry ``>= 2**1022``
+    to ``[1, 4)``; both far from under- and overflow. ``e = 0`` for a zero or non-finite (inf,
+    NaN) ``amax``.
     """
-    e = np.frexp(np.where(np.isfinite(amax) & (amax > 0), amax, 1.0))[1]
-    return np.where(amax > 0, e, 0).astype(np.int64)
+    amax = np.asarray(amax, dtype=float)
+    ok = np.isfinite(amax) & (amax > 0)
+    e = np.frexp(np.where(ok, amax, 1.0))[1]
+    return np.where(ok, np.clip(e, _MIN_EXP, _MAX_EXP), 0).astype(np.int64)
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` as a C-contiguous, read-only float64 view (copied only if not C-contiguous
+    float64), so that a compiled routine sees one array type whatever ``a``'s flags."""
+    v = np.ascontiguousarray(a, dtype=float).view()
+    v.flags.writeable = False
+    return v
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
@@ -176,16 +205,19 @@ def lagged_r(
     form. Each run's matrix is written into one cache-resident buffer and factored there by
     :func:`householder_r`'s algorithm (each signal of each run scaled by a power of two, as
     there), so the batch's matrices are never stored: the factor equals ``householder_r`` of
-    the assembled matrix bit for bit.
+    the assembled matrix bit for bit. The signals are passed to the compiled loop as
+    read-only C-contiguous views (copied only if not C-contiguous float64), so read-only,
+    writable and mixed inputs share one compiled version per number of signals.
 
     Parameters
     ----------
-    signals : tuple of ndarray, each shape (runs, n)
+    signals : tuple of array_like, each shape (runs, n)
         The signals.
     columns : list of (int, int, float)
-        ``(signal index, lag [samples], sign)`` of every column, ``0 <= lag <= t0``.
+        ``(signal index, lag [samples], sign)`` of every column (at least one),
+        ``0 <= lag <= t0``.
     t0 : int
-        First row (sample) of the regression, ``n - t0 >= len(columns)``.
+        First row (sample) of the regression, ``0 <= t0 <= n - len(columns)``.
 
     Returns
     -------
@@ -195,22 +227,37 @@ def lagged_r(
     Raises
     ------
     InputError
-        For mismatched signals, a lag outside ``[0, t0]`` or fewer rows than columns.
+        For mismatched signals, a non-integer ``t0``, signal index or lag, a lag outside
+        ``[0, t0]`` or fewer rows than columns.
     """
-    sig = [np.ascontiguousarray(s, dtype=float) for s in signals]
+    sig = tuple(_frozen(s) for s in signals)
     if not sig or any(s.ndim != 2 or s.shape != sig[0].shape for s in sig):
-        raise InputError(f"lagged_r needs signals of one shape (runs, n); got {len(sig)}")
+        shapes = [s.shape for s in sig]
+        raise InputError(f"lagged_r needs signals of one shape (runs, n); got shapes {shapes}")
     runs, n = sig[0].shape
-    cols = np.array([c[:2] for c in columns], dtype=np.int64).reshape(-1, 2)
+    try:
+        t0 = int(operator.index(t0))
+        cols = np.array(
+            [(operator.index(c[0]), operator.index(c[1])) for c in columns], dtype=np.int64
+        ).reshape(-1, 2)
+    except TypeError as exc:
+        raise InputError(
+            f"lagged_r needs an integer t0 and integer (signal, lag) in columns; got t0 = "
+            f"{t0!r}: {exc}"
+        ) from exc
     k = cols.shape[0]
+    if k == 0:
+        raise InputError("lagged_r needs at least one column; got none")
     if np.any(cols[:, 0] < 0) or np.any(cols[:, 0] >= len(sig)):
         raise InputError(f"lagged_r: a column's signal index is not in [0, {len(sig) - 1}]")
-    if np.any(cols[:, 1] < 0) or np.any(cols[:, 1] > t0) or n - t0 < k:
-        raise InputError(f"lagged_r: lags must lie in [0, t0 = {t0}] and n - t0 >= {k} rows")
+    if t0 < 0 or np.any(cols[:, 1] < 0) or np.any(cols[:, 1] > t0) or n - t0 < k:
+        raise InputError(
+            f"lagged_r: lags must lie in [0, t0 = {t0}] and n - t0 >= {k} rows (n = {n})"
+        )
     e = np.stack([_exponents(np.max(np.abs(s), axis=-1)) for s in sig])  # (signals, runs)
     R = np.zeros((runs, k, k))
     gains = np.array([float(c[2]) for c in columns])
-    _lagged_r(tuple(sig), cols[:, 0].copy(), cols[:, 1].copy(), gains, np.ldexp(1.0, e), t0, R)
+    _lagged_r(sig, cols[:, 0].copy(), cols[:, 1].copy(), gains, np.ldexp(1.0, e), t0, R)
     return R
 
 
@@ -266,10 +313,17 @@ def lstsq_from_r(
         Unscaled covariance; ``sigma^2 G`` is the parameter covariance.
     rss : ndarray, shape (...)
         Residual sum of squares ``r_22^2``.
+
+    Raises
+    ------
+    InputError
+        If ``R`` is not a (batch of) square matrix of size at least 1.
     """
     R = np.asarray(R, dtype=float)
+    if R.ndim < 2 or R.shape[-1] != R.shape[-2] or R.shape[-1] < 1:
+        raise InputError(f"lstsq_from_r needs R of shape (..., k, k), k >= 1; got {R.shape}")
     *lead, k, _ = R.shape
-    Rb = np.ascontiguousarray(R.reshape(-1, k, k))
+    Rb = _frozen(R.reshape(-1, k, k))
     theta = np.empty((Rb.shape[0], k - 1))
     G = np.empty((Rb.shape[0], k - 1, k - 1))
     _solve_upper(Rb, theta, G)

@@ -12,16 +12,23 @@ Known answers used here:
   orthogonal to the columns of ``X``, condition 1e8: a backward-stable QR solves it to
   about ``cond * eps``, where the normal equations (error ``cond^2 * eps``, about 1) would not;
 * the assembled regression: :func:`lagged_r` must equal :func:`householder_r` of the matrix
-  written out by hand bit for bit (same arithmetic on the same numbers).
+  written out by hand bit for bit (same arithmetic on the same numbers);
+* the same numbers in read-only, writable, mixed or non-contiguous arrays: the same factor
+  bit for bit, from one compiled version of each kernel;
+* a column of subnormal entries (1e-310): LAPACK's QR of it is finite, and so must ours be.
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+from identification import tsqr
 from identification.arx import _columns, _regression, arx_fit
+from identification.episode import Episode
 from identification.errors import InputError
 from identification.orders import ArxOrders, OrderError
 from identification.tsqr import householder_r, lagged_r, lstsq_from_r, tsqr_r
@@ -133,8 +140,16 @@ def test_lagged_r_equals_the_assembled_regression_bit_for_bit() -> None:
 
 def test_lagged_r_refuses_bad_columns() -> None:
     s = np.ones((2, 50))
-    with pytest.raises(InputError, match="one shape"):
+    with pytest.raises(
+        InputError, match=r"one shape \(runs, n\); got shapes \[\(2, 50\), \(2, 49\)\]"
+    ):
         lagged_r((s, np.ones((2, 49))), [(0, 0, 1.0)], 0)
+    with pytest.raises(InputError, match=r"got shapes \[\(50,\)\]"):
+        lagged_r((np.ones(50),), [(0, 0, 1.0)], 0)
+    with pytest.raises(InputError, match="at least one column"):
+        lagged_r((s,), [], 0)
+    with pytest.raises(InputError, match="integer"):
+        lagged_r((s,), [(0, 1.5, 1.0)], 2)
     with pytest.raises(InputError, match="signal index"):
         lagged_r((s,), [(1, 0, 1.0)], 0)
     with pytest.raises(InputError, match="lags must lie"):
@@ -167,3 +182,116 @@ def test_arx_batch_fit_equals_lstsq_run_by_run() -> None:
     x[2] = np.roll(e[2], 1)
     with pytest.raises(OrderError, match="rank deficient"):
         arx_fit(u, e, x, 0.1, o)
+
+
+def _signals(seed: int = 9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return tuple(np.random.default_rng(seed).standard_normal((3, 4, 120)))
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def test_lagged_r_and_arx_fit_take_read_only_and_mixed_signals() -> None:
+    u, e, x = _signals()
+    o = ArxOrders(3, 2, 2, 1, 2)
+    ref = lagged_r((u, e, x), _columns(o), o.max_lag)
+    variants = [
+        (_read_only(u), e, _read_only(x)),  # mixed: an episode's u, x and a computed e
+        tuple(_read_only(s) for s in (u, e, x)),
+        (np.asfortranarray(u), e[:, :].copy(order="F"), x),  # copied to C order
+        (u, np.hstack([e, e])[:, : e.shape[1]], x),  # a strided view, copied
+    ]
+    for sig in variants:
+        # The same numbers through the same arithmetic: bit for bit.
+        assert_array_equal(lagged_r(sig, _columns(o), o.max_lag), ref)
+    # The episode's signals are read-only views (the crash the mixed case guards against).
+    ep = Episode(t=0.1 * np.arange(120), ft=e + x, fd=0 * e, e=e, u=u, x=x, dt=0.1)
+    assert not ep.u.flags.writeable
+    m = arx_fit(ep.u, e.copy(), ep.x, ep.dt, o)
+    assert_array_equal(m.theta, arx_fit(u, e, x, 0.1, o).theta)
+
+
+def test_lagged_r_t0_must_be_an_integer() -> None:
+    u, e, x = _signals()
+    cols = [(0, 1, -1.0), (1, 2, 1.0), (0, 0, 1.0)]
+    ref = lagged_r((u, e, x), cols, 2)
+    assert_array_equal(lagged_r((u, e, x), cols, np.int32(2)), ref)  # an integer type
+    assert_array_equal(lagged_r((u, e, x), cols, np.int64(2)), ref)
+    for bad in (2.0, np.float64(2.0), "2"):
+        with pytest.raises(InputError, match="integer t0"):
+            lagged_r((u, e, x), cols, bad)
+    with pytest.raises(InputError, match="lags must lie"):
+        lagged_r((u, e, x), [(0, 0, 1.0)], -1)
+
+
+def test_one_compiled_version_serves_every_call() -> None:
+    u, e, x = _signals()
+    cols = [(0, 1, -1.0), (1, 2, 1.0), (2, 2, -1.0), (0, 0, 1.0)]
+    for sig, t0 in [
+        ((u, e, x), 2),
+        ((_read_only(u), e, x), np.int32(3)),
+        (tuple(_read_only(s) for s in (u, e, x)), 2),
+        ((np.asfortranarray(u), e, _read_only(x)), np.int64(2)),
+        ((u.astype(np.float32), e, x), 2),
+    ]:
+        R = lagged_r(sig, cols, t0)
+        for Rin in (R, _read_only(R), np.asfortranarray(R), R[:, ::1, ::1].copy()):
+            lstsq_from_r(Rin)
+    three = [s for s in tsqr._lagged_r.signatures if len(s[0]) == 3]  # 3 signals
+    assert len(three) == 1
+    assert len(tsqr._solve_upper.signatures) == 1
+
+
+def test_lstsq_from_r_refuses_a_non_square_r() -> None:
+    for bad in (np.ones(3), np.ones((3, 4)), np.ones((2, 4, 3)), np.ones((0, 0))):
+        with pytest.raises(
+            InputError,
+            match=rf"R of shape \(\.\.\., k, k\), k >= 1; got {re.escape(str(bad.shape))}",
+        ):
+            lstsq_from_r(bad)
+
+
+def test_subnormal_columns_factor_finitely() -> None:
+    Y = np.random.default_rng(10).standard_normal((30, 4))
+    tiny = 2.0**-1074  # spacing of the subnormal numbers
+    for D in ([1.0, 1e-310, 1.0, 1.0], [1e-310] * 4, [1e307, 1.0, 1e-310, 5e-324]):
+        X = Y * np.array(D)
+        R = householder_r(X)
+        ref = np.linalg.qr(X, mode="r")
+        assert np.all(np.isfinite(R))
+        # Column by column relative to its own size, rounding as in the normal case, plus a
+        # few units of the subnormal spacing: an entry of a subnormal column is rounded to a
+        # multiple of 2**-1074 (by both QRs, in different orders).
+        assert np.all(np.abs(R - ref) <= 300 * EPS * np.max(np.abs(ref), axis=0) + 8 * tiny)
+    # lagged_r scales its signals the same way: a subnormal signal factors finitely, equal to
+    # householder_r of the assembled regression bit for bit.
+    u, e, x = _signals()
+    o = ArxOrders(3, 2, 2, 1, 2)
+    x = 1e-310 * x
+    R = lagged_r((u, e, x), _columns(o), o.max_lag)
+    assert np.all(np.isfinite(R))
+    assert_array_equal(R, householder_r(_regression(u, e, -x, o, o.max_lag)))
+
+
+def test_exponents_agree_with_their_docstring() -> None:
+    amax = np.array([np.inf, np.nan, 0.0, 1.0, 0.75, 3e-300, 1e300, 1e-310, 5e-324, 1.7e308])
+    e = tsqr._exponents(amax)
+    assert_array_equal(e[:3], 0)  # non-finite and zero
+    scaled = np.ldexp(amax[3:7], -e[3:7])
+    assert np.all((scaled >= 0.5) & (scaled < 1.0))  # normal: in [0.5, 1)
+    assert_array_equal(e[7:9], -1022)  # subnormal: clipped, 2**1022 finite
+    scaled = np.ldexp(amax[7:9], -e[7:9])
+    assert np.all((scaled >= 2.0**-52) & (scaled < 0.5))
+    assert e[9] == 1022 and 1.0 <= np.ldexp(amax[9], -1022) < 4.0  # clipped at the top
+    assert np.all(np.isfinite(np.ldexp(1.0, -e))) and np.all(np.ldexp(1.0, e) > 0)
+
+
+def test_householder_r_overwrite_leaves_a_read_only_input_alone() -> None:
+    T = np.random.default_rng(11).standard_normal((2, 3, 40))
+    X = _read_only(np.swapaxes(T, -1, -2))  # column-major but read-only: copied
+    keep = X.copy()
+    assert_array_equal(householder_r(X, overwrite=True), householder_r(keep))
+    assert_array_equal(X, keep)
