@@ -133,7 +133,6 @@ def _regression(
     xm: NDArray[np.float64],
     o: ArxOrders,
     t0: int,
-    out: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     r"""The ARX regression matrix ``[Phi | y]`` of Eq. (12) from sample ``t0`` on.
 
@@ -145,14 +144,13 @@ def _regression(
          x'(t-n_{k,x}) \dots x'(t-n_{k,x}-n_{b,x}+1) \;|\; u(t)]
 
     so that ``theta = [a_1..a_na, be_1..be_nbe, bx_1..bx_nbx]``. Shape (..., N, p + 1); the
-    array is filled column by column in a column-major layout (a transposed view), which is
-    both the fast way to write lagged copies and the layout LAPACK's QR works in. ``out``
-    (shape (..., p + 1, N)) is filled in place if given: the batched fit reuses one buffer,
-    since fresh large arrays cost a page fault per 4 KiB on first touch.
+    array is filled column by column in a column-major layout (a transposed view), the fast
+    way to write lagged copies. The fit never assembles it (:func:`arx_fit` factors each run's
+    regression as it builds it, :func:`~identification.tsqr.lagged_r`, from the columns of
+    :func:`_columns`); :meth:`ArxModel.residuals` uses it.
     """
     n = u.shape[-1]
-    if out is None:
-        out = np.empty((*u.shape[:-1], o.n_params + 1, n - t0))
+    out = np.empty((*u.shape[:-1], o.n_params + 1, n - t0))
     j = 0
     for s, lags, sign in (
         (u, range(1, o.na + 1), -1.0),
@@ -310,8 +308,9 @@ def arx_fit(
 
     The regression ``y = Phi theta + nw`` (rows as in :func:`_regression`, from the first
     sample at which every lag exists) is solved through the QR factorisation
-    ``[Phi | y] = Q R`` (compiled Householder QR, :func:`~identification.tsqr.householder_r`,
-    equal to LAPACK's to rounding): ``theta = R_11^{-1} r_12``, residual sum of squares
+    ``[Phi | y] = Q R`` (compiled Householder QR of the regression built run by run,
+    :func:`~identification.tsqr.lagged_r`, equal to LAPACK's QR of the assembled matrix to
+    rounding): ``theta = R_11^{-1} r_12``, residual sum of squares
     ``r_22^2``, and ``P = sigma^2 R_11^{-1} R_11^{-T}`` by triangular solves
     (:func:`~identification.tsqr.lstsq_from_r`; Ljung 1999, Sec. 10.1); the normal equations
     are never formed and ``Q`` is never stored.
