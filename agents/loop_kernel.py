@@ -101,10 +101,12 @@ def fly_pilot_model(
             f"the pilot was built for dt={pilot.dt}, max_control={pilot.max_control}; the "
             f"task has dt={task.dt}, max_control={task.max_control}"
         )
-    n = np.ascontiguousarray(remnant, dtype=float)
+    n = _read_only(remnant)
     runs = pilot.num_envs
     if n.ndim != 2 or n.shape[1] != runs:
         raise ValueError(f"remnant must have shape (steps, {runs}); got {n.shape}")
+    if n.size and not (np.isfinite(n.max()) and np.isfinite(n.min())):
+        raise ValueError("remnant must be finite; it holds NaN or infinite values")
     unknown = set(names) - {"ft", "fd", "e", "u", "x"}
     if unknown:
         raise ValueError(f"names must be among ft, fd, e, u, x; got {sorted(unknown)}")
@@ -113,12 +115,12 @@ def fly_pilot_model(
     plant, motion = task.discrete_plant(), task.discrete_motion()
     n0, nm = task.run_in_steps, task.measurement_steps
     t = task.time()
-    ft = np.ascontiguousarray(task.target_forcing(t), dtype=float)
-    fd = np.ascontiguousarray(task.disturbance_forcing(t), dtype=float)
+    ft = _read_only(task.target_forcing(t))
+    fd = _read_only(task.disturbance_forcing(t))
     out = np.empty((3, nm, runs))
     vis, ves = pilot.visual, pilot.vestibular
-    _fly(
-        pilot._M,
+    finite = _fly(
+        _read_only(pilot._M),
         np.array([pilot._ns, vis.m, ves.m, pilot._len, n0, nm], dtype=np.int64),
         np.array(
             [
@@ -138,11 +140,25 @@ def fly_pilot_model(
         fd,
         out,
     )
+    if not finite:
+        # as check_action refuses it in the step-by-step flight
+        raise ValueError(
+            "the pilot's action became NaN or infinite in the flight (an unstable pilot model "
+            "for this task?); actions must be finite"
+        )
     rows = {"e": out[0], "u": out[1], "x": out[2]}
     for name, table in (("ft", ft), ("fd", fd)):
         if name in names:
             rows[name] = np.repeat(table[n0 : n0 + nm, None], runs, axis=1)
     return {name: rows[name] for name in names}
+
+
+def _read_only(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` as a C-contiguous float64 read-only view (a copy only if it is not one already),
+    so that one compiled version of the kernel serves every caller's arrays."""
+    v = np.ascontiguousarray(a, dtype=float).view()
+    v.flags.writeable = False
+    return v
 
 
 @numba.njit(cache=True, nogil=True)
@@ -154,8 +170,9 @@ def _fly(
     ft: NDArray[np.float64],
     fd: NDArray[np.float64],
     out: NDArray[np.float64],
-) -> None:
-    """The loop of :func:`fly_pilot_model`, written into ``out`` (3, nm, runs)."""
+) -> bool:
+    """The loop of :func:`fly_pilot_model`, written into ``out`` (3, nm, runs); False if an
+    action was not finite."""
     # Long function: the whole loop in one compiled body (a call per sample is what it removes).
     ns, me, mp, L, n0, nm = sizes[0], sizes[1], sizes[2], sizes[3], sizes[4], sizes[5]
     dv, av, dm, am, mc, dt, b_x, b_p, gain = (
@@ -179,7 +196,7 @@ def _fly(
     x = np.zeros(runs)
     p = np.zeros(runs)
     felt = np.zeros(runs)
-    zero = np.zeros(runs)
+    finite = True
     pos = 0
     for k in range(n0 + nm):
         ftk = ft[k]
@@ -210,7 +227,7 @@ def _fly(
                 z[i, r] = su[i, r]
         j = k - n0
         fdk = fd[k]
-        rem = remnant[k] if k < n_rem else zero
+        with_remnant = k < n_rem
         u = su[ns]
         if dv != 0.0:
             for r in range(runs):
@@ -220,7 +237,9 @@ def _fly(
                 u[r] -= dm * ((1 - am) * z[ns + 5, r] + am * z[ns + 4, r])
         for r in range(runs):
             # the action u / max_control, clipped to the Box and scaled back by the env
-            a = (u[r] + rem[r]) / mc
+            a = (u[r] + remnant[k, r]) / mc if with_remnant else u[r] / mc
+            if not np.isfinite(a):
+                finite = False
             a = min(max(a, -1.0), 1.0)
             u[r] = a * mc
         if j >= 0:
@@ -235,3 +254,4 @@ def _fly(
             p[r] = pr + b_p * w
             felt[r] = p[r] * gain
         pos = (pos + 1) % L
+    return finite

@@ -5,7 +5,10 @@
 model (:class:`~agents.pilot_model.PilotModelPilot`) at rest in a task that
 :func:`agents.loop_kernel.supports` is flown instead by the compiled loop of
 :mod:`agents.loop_kernel`: the same arithmetic in one call (about 2x faster for 1,000 runs,
-far more for one run), equal to the step-by-step flight to rounding (tested).
+far more for one run), equal to the step-by-step flight to rounding (tested). The pilot's own
+state is left at rest by the compiled flight (the step-by-step one leaves it at the end of the
+flight): a pilot flown again without ``reset`` flies from rest, with its remnant from the
+start.
 """
 
 from __future__ import annotations
@@ -39,9 +42,10 @@ def _compiled(task: TrackingTask, policy: Any, runs: int) -> bool:
         and policy.num_envs == runs
         and policy.dt == task.dt
         and policy.max_control == task.max_control
-        and policy._i_p is not None
-        and policy.at_rest()
         and loop_kernel.supports(task)
+        and policy._i_e == task.obs_names.index("e")
+        and policy._i_p == task.obs_names.index("roll_rate")
+        and policy.at_rest()
     )
 
 

@@ -87,8 +87,9 @@ _COST_ZERO = 1e-30
 
 
 # ============================================================================= the delays
-#: Cody-Waite reduction by pi / 2 in three parts (fdlibm's ``pio2_1``, ``pio2_1t`` split: the
-#: first two have 33 significant bits, so ``n P1`` and ``n P2`` are exact for ``|n| < 2^20``).
+#: Cody-Waite reduction by pi / 2 in three parts (fdlibm's ``pio2_1``, ``pio2_2``, ``pio2_3``:
+#: the first two have 33 significant bits, so ``n P1`` and ``n P2`` are exact for
+#: ``|n| < 2^20``).
 _TWO_OVER_PI = 6.36619772367581382433e-01
 _PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
 #: Arguments beyond this [rad] take libm's cos and sin instead (reduction exact far beyond).

@@ -353,8 +353,8 @@ def resample_signals(
     if up == down == 1:
         sig = {k: np.array(v, dtype=float) for k, v in signals.items()}  # as resample_poly
     elif up == 1:
-        # Integer decimation (every rate rule's choice): the same filter as one BLAS
-        # product, equal to resample_poly's to rounding, ~3.5x faster over many runs.
+        # Integer decimation (every rate rule's choice): the same filter by one compiled
+        # loop, equal to resample_poly's to rounding, ~4x faster over many runs.
         h = resample_poly_taps(up, down, window)
         sig = {k: decimate_fir(v, h, down) for k, v in signals.items()}
     else:

@@ -9,7 +9,9 @@ that runs the study, which alone writes the chunk files. So
 
 * the chunks' numbers are the process pool's, bit for bit: a chunk is a deterministic
   function of the settings and its index (remnants from ``default_rng([seed, i])``), and
-  every task runs with one BLAS thread, as the pool's workers do;
+  every task runs with one BLAS thread, as the pool's workers do. (On workers of another CPU
+  kind the compiled kernels and BLAS may round differently: bit for bit holds for workers
+  of the same CPU and library builds, to rounding otherwise);
 * a worker lost mid-study (killed, out of memory, its machine gone) costs only its chunks in
   flight: the scheduler runs them again on another worker (up to Dask's
   ``distributed.scheduler.allowed-failures`` times, 3 by default), and since only the

@@ -187,16 +187,16 @@ def run_studies(
 
 
 def _load_fit_kernel() -> None:
-    """Load the fit's compiled kernel here (from numba's cache, or compiled once: 5-10 s after
-    a change of its source) by one tiny fit; the order selection has loaded the flight's and
-    the decimation's. Forked workers then inherit them rather than each compiling its own."""
-    from identification.fit_kernel import lm_kernel
+    """Load the fit's compiled kernels here (from numba's cache, or compiled once: 5-10 s
+    after a change of their source) by one tiny fit; the order selection has loaded the
+    flight's, the remnant's, the decimation's and the ARX fit's. Forked workers then inherit
+    them rather than each loading or compiling its own."""
+    from identification.fit import fit_pilot_model_batch
+    from identification.pilot_model import PilotModelParameters
 
-    one = np.ones((1, 2))
-    theta = np.array([[1.0, 0.5, 0.3, 1.0, 0.2, 0.2, 10.0]])
-    lo, hi = np.zeros(7), np.full(7, 100.0)
-    y = one + 0j
-    lm_kernel(theta, [1.0, 2.0], y, y, one, one, [0], 0.1, 1.0, lo, hi, 1, 1e-10, 1e-10)
+    w = np.array([1.0, 3.0, 9.0])
+    p = PilotModelParameters()
+    fit_pilot_model_batch(w, p.Hpe(w)[None], p.Hpx(w)[None])
 
 
 class _Plan:

@@ -82,12 +82,30 @@ def test_kernel_of_another_pilot_and_a_short_remnant() -> None:
     _assert_close(got, ref)
 
 
-def test_record_takes_the_kernel_for_a_pilot_at_rest_only() -> None:
+def _counting(monkeypatch) -> list[int]:
+    """Count the calls of the kernel's flight made by agents.recording."""
+    from agents import loop_kernel
+
+    calls: list[int] = []
+    real = loop_kernel.fly_pilot_model
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(loop_kernel, "fly_pilot_model", counted)
+    return calls
+
+
+def test_record_takes_the_kernel_for_a_pilot_at_rest_only(monkeypatch) -> None:
+    calls = _counting(monkeypatch)
     task, runs = STUDY_LIKE, 2
     n = unit_remnant(np.random.default_rng(7), runs, task.total_steps, task.dt)
     pilot = _pilot(task, runs)
     ep = record(task, pilot, runs, reset=lambda: pilot.reset(n))
+    assert calls == [1]  # the kernel flew it
     ref = _stepwise(task, runs, n)
+    assert calls == [1]  # the wrapped pilot: the environment
     _assert_close({k: getattr(ep, k).T for k in ref}, ref)
     # a pilot that has taken a step is not at rest: the environment flies it, bit for bit
     # as the wrapped pilot with the same history
@@ -98,6 +116,7 @@ def test_record_takes_the_kernel_for_a_pilot_at_rest_only() -> None:
     assert not moved.at_rest()
     a = fly(task, moved, runs)
     b = fly(task, lambda o: wrapped(o), runs)
+    assert calls == [1]
     for name in a:
         np.testing.assert_array_equal(a[name], b[name])
 
@@ -123,6 +142,58 @@ def test_unsupported_tasks_are_refused_and_flown_by_the_environment(changes) -> 
     )
     with pytest.raises(ValueError, match=r"agents\.recording\.record|roll_rate"):
         fly_pilot_model(task, pilot, np.zeros((0, 1)))
+
+
+def test_record_flies_an_unsupported_task_and_a_mismatched_pilot_step_by_step(monkeypatch) -> None:
+    calls = _counting(monkeypatch)
+    washout = dataclasses.replace(STUDY_LIKE, washout=Washout(order=1, break_omega=1.0))
+    pilot = _pilot(washout, 1)
+    ep = record(washout, pilot, 1, reset=pilot.reset)
+    assert calls == [] and np.abs(ep.u).max() > 0  # flown, by the environment
+    # a pilot reading its observation in another layout than the task's is not the kernel's
+    other = PilotModelPilot(
+        dt=STUDY_LIKE.dt,
+        obs_names=("roll_rate", "e", "roll_acceleration"),
+        max_control=STUDY_LIKE.max_control,
+    )
+    record(STUDY_LIKE, other, 1, reset=other.reset)
+    assert calls == []
+
+
+def test_a_remnant_that_is_not_finite_is_refused() -> None:
+    task = STUDY_LIKE
+    n = np.zeros((task.total_steps, 2))
+    n[100, 1] = np.nan
+    with pytest.raises(ValueError, match="remnant must be finite"):
+        fly_pilot_model(task, _pilot(task, 2), n)
+
+
+def test_an_action_that_is_not_finite_is_refused() -> None:
+    # A pilot whose arithmetic gives NaN (its output row poisoned: the saturating loop itself
+    # keeps every finite pilot's actions finite): the flight stops with the error the
+    # step-by-step flight's check_action gives, not with NaN signals.
+    task = STUDY_LIKE
+    pilot = _pilot(task, 1)
+    pilot._M = pilot._M.copy()
+    pilot._M[-1, 0] = np.nan
+    n = unit_remnant(np.random.default_rng(1), 1, task.total_steps, task.dt)
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        fly_pilot_model(task, pilot, n)
+    with pytest.raises(ValueError, match="action must be finite"):
+        fly(task, lambda obs: pilot(obs), 1, reset=lambda: pilot.reset(n))
+
+
+def test_one_compiled_flight_serves_read_only_and_writable_remnants() -> None:
+    from agents import loop_kernel
+
+    task = STUDY_LIKE
+    n = unit_remnant(np.random.default_rng(2), 2, 300, task.dt)
+    fly_pilot_model(task, _pilot(task, 2), n)
+    frozen = n.copy()
+    frozen.flags.writeable = False
+    fly_pilot_model(task, _pilot(task, 2), frozen[:, ::1])
+    fly_pilot_model(task, _pilot(task, 2), np.asfortranarray(n))
+    assert len(loop_kernel._fly.signatures) == 1
 
 
 def test_bad_arguments_are_refused() -> None:

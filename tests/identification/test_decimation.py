@@ -80,3 +80,17 @@ def test_list_taps_and_empty_signals() -> None:
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13)  # the same sums reordered
     with pytest.raises(ValueError, match="no samples"):
         decimate_fir(np.zeros((3, 0)), np.ones(3), 2)
+
+
+def test_one_compiled_version_for_read_only_and_writable_signals() -> None:
+    # Episode signals are read-only views; a second compiled version would cost its compile
+    # time in every process.
+    from identification.decimation import _fir_decimate
+
+    h = resample_poly_taps(1, 4, ("kaiser", 5.0))
+    x = np.random.default_rng(4).standard_normal((3, 200))
+    frozen = x.copy()
+    frozen.flags.writeable = False
+    np.testing.assert_array_equal(decimate_fir(frozen, h, 4), decimate_fir(x, h, 4))
+    decimate_fir(np.asfortranarray(x), h, 4)
+    assert len(_fir_decimate.signatures) == 1
