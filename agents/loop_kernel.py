@@ -33,10 +33,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.pilot_model import PilotModelPilot
+from identification.compiled import read_only_float64
 from mlid_env.plant import DiscreteDoubleIntegrator
 from mlid_env.task import TrackingTask
 
-__all__ = ["fly_pilot_model", "supports"]
+__all__ = ["fly_pilot_model", "mismatch", "supports"]
 
 
 def supports(task: TrackingTask) -> bool:
@@ -56,6 +57,42 @@ def supports(task: TrackingTask) -> bool:
         and not task.discrete_motion().filtered
         and isinstance(task.discrete_plant(), DiscreteDoubleIntegrator)
     )
+
+
+def mismatch(task: TrackingTask, pilot: PilotModelPilot) -> str | None:
+    """Why :func:`fly_pilot_model` cannot fly ``pilot`` in ``task``, or ``None`` if it can.
+
+    The task must be one the kernel :func:`supports`, and the pilot built for it: its ``dt``,
+    its ``max_control``, and its observation layout (where it reads ``e`` and the felt
+    ``roll_rate``) the task's.
+
+    Parameters
+    ----------
+    task : TrackingTask
+        The condition.
+    pilot : PilotModelPilot
+        The pilot.
+    """
+    if not supports(task):
+        return (
+            "fly_pilot_model flies a double integrator with motion cues through a motion gain "
+            "(no washout, no error rate, no random phases); fly this task with "
+            "agents.recording.record"
+        )
+    if pilot.dt != task.dt or pilot.max_control != task.max_control:
+        return (
+            f"the pilot was built for dt={pilot.dt}, max_control={pilot.max_control}; the "
+            f"task has dt={task.dt}, max_control={task.max_control}"
+        )
+    if pilot._i_p is None:
+        return "the pilot must read the felt roll rate ('roll_rate' observation)"
+    names = task.obs_names
+    if (pilot._i_e, pilot._i_p) != (names.index("e"), names.index("roll_rate")):
+        return (
+            f"the pilot reads e and roll_rate at observation indices {pilot._i_e}, "
+            f"{pilot._i_p}; the task's observation is {names}"
+        )
+    return None
 
 
 def fly_pilot_model(
@@ -88,20 +125,13 @@ def fly_pilot_model(
     Raises
     ------
     ValueError
-        If the task is not one the kernel flies, or the pilot or the remnant does not fit it.
+        If the task is not one the kernel flies, the pilot was not built for it
+        (:func:`mismatch`), or the remnant does not fit it.
     """
-    if not supports(task):
-        raise ValueError(
-            "fly_pilot_model flies a double integrator with motion cues through a motion gain "
-            "(no washout, no error rate, no random phases); fly this task with "
-            "agents.recording.record"
-        )
-    if pilot.dt != task.dt or pilot.max_control != task.max_control:
-        raise ValueError(
-            f"the pilot was built for dt={pilot.dt}, max_control={pilot.max_control}; the "
-            f"task has dt={task.dt}, max_control={task.max_control}"
-        )
-    n = _read_only(remnant)
+    reason = mismatch(task, pilot)
+    if reason is not None:
+        raise ValueError(reason)
+    n = read_only_float64(remnant)
     runs = pilot.num_envs
     if n.ndim != 2 or n.shape[1] != runs:
         raise ValueError(f"remnant must have shape (steps, {runs}); got {n.shape}")
@@ -110,17 +140,15 @@ def fly_pilot_model(
     unknown = set(names) - {"ft", "fd", "e", "u", "x"}
     if unknown:
         raise ValueError(f"names must be among ft, fd, e, u, x; got {sorted(unknown)}")
-    if pilot._i_p is None:
-        raise ValueError("the pilot must read the felt roll rate ('roll_rate' observation)")
     plant, motion = task.discrete_plant(), task.discrete_motion()
     n0, nm = task.run_in_steps, task.measurement_steps
     t = task.time()
-    ft = _read_only(task.target_forcing(t))
-    fd = _read_only(task.disturbance_forcing(t))
+    ft = read_only_float64(task.target_forcing(t))
+    fd = read_only_float64(task.disturbance_forcing(t))
     out = np.empty((3, nm, runs))
     vis, ves = pilot.visual, pilot.vestibular
     finite = _fly(
-        _read_only(pilot._M),
+        read_only_float64(pilot._M),
         np.array([pilot._ns, vis.m, ves.m, pilot._len, n0, nm], dtype=np.int64),
         np.array(
             [
@@ -151,14 +179,6 @@ def fly_pilot_model(
         if name in names:
             rows[name] = np.repeat(table[n0 : n0 + nm, None], runs, axis=1)
     return {name: rows[name] for name in names}
-
-
-def _read_only(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a`` as a C-contiguous float64 read-only view (a copy only if it is not one already),
-    so that one compiled version of the kernel serves every caller's arrays."""
-    v = np.ascontiguousarray(a, dtype=float).view()
-    v.flags.writeable = False
-    return v
 
 
 @numba.njit(cache=True, nogil=True)

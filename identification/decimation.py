@@ -25,6 +25,8 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
+from identification.compiled import read_only_float64
+
 __all__ = ["decimate_fir", "resample_poly_taps"]
 
 
@@ -94,12 +96,9 @@ def decimate_fir(
     n_out = -(-n // down)
     lead = x.shape[:-1]
     # Time-major (samples, runs): a free view for the runs of a simulation, else a copy.
-    xt = np.ascontiguousarray(x.reshape(-1, n).T).view()
-    xt.flags.writeable = False  # read-only or not, one compiled version serves every call
-    taps_ro = np.ascontiguousarray(h).view()
-    taps_ro.flags.writeable = False
+    xt = read_only_float64(x.reshape(-1, n).T)
     y = np.empty((n_out, xt.shape[1]))
-    _fir_decimate(xt, taps_ro, int(down), y)
+    _fir_decimate(xt, read_only_float64(h), int(down), y)
     return np.moveaxis(y.T.reshape(*lead, n_out), -1, axis)
 
 

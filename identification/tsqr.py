@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from identification.compiled import read_only_float64
 from identification.errors import InputError
 
 __all__ = ["householder_r", "lagged_r", "lstsq_from_r", "tsqr_r"]
@@ -143,14 +144,6 @@ def _exponents(amax: NDArray[np.float64]) -> NDArray[np.int64]:
     return np.where(ok, np.clip(e, _MIN_EXP, _MAX_EXP), 0).astype(np.int64)
 
 
-def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a`` as a C-contiguous, read-only float64 view (copied only if not C-contiguous
-    float64), so that a compiled routine sees one array type whatever ``a``'s flags."""
-    v = np.ascontiguousarray(a, dtype=float).view()
-    v.flags.writeable = False
-    return v
-
-
 @numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
 def _householder_r(T: NDArray[np.float64], R: NDArray[np.float64]) -> None:  # pragma: no cover
     """``R[r]`` of ``T[r].T`` for every ``r``; ``T`` (runs, k, N) holds columns, destroyed."""
@@ -230,7 +223,7 @@ def lagged_r(
         For mismatched signals, a non-integer ``t0``, signal index or lag, a lag outside
         ``[0, t0]`` or fewer rows than columns.
     """
-    sig = tuple(_frozen(s) for s in signals)
+    sig = tuple(read_only_float64(s) for s in signals)
     if not sig or any(s.ndim != 2 or s.shape != sig[0].shape for s in sig):
         shapes = [s.shape for s in sig]
         raise InputError(f"lagged_r needs signals of one shape (runs, n); got shapes {shapes}")
@@ -323,7 +316,7 @@ def lstsq_from_r(
     if R.ndim < 2 or R.shape[-1] != R.shape[-2] or R.shape[-1] < 1:
         raise InputError(f"lstsq_from_r needs R of shape (..., k, k), k >= 1; got {R.shape}")
     *lead, k, _ = R.shape
-    Rb = _frozen(R.reshape(-1, k, k))
+    Rb = read_only_float64(R.reshape(-1, k, k))
     theta = np.empty((Rb.shape[0], k - 1))
     G = np.empty((Rb.shape[0], k - 1, k - 1))
     _solve_upper(Rb, theta, G)
