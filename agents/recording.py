@@ -2,8 +2,8 @@
 
 :func:`record` flies any policy through the native vector environment
 (:class:`~mlid_env.vector.RollTrackingVectorEnv`), one step at a time. A multichannel pilot
-model (:class:`~agents.pilot_model.PilotModelPilot`) at rest in a task that
-:func:`agents.loop_kernel.supports` is flown instead by the compiled loop of
+model (:class:`~agents.pilot_model.PilotModelPilot`) at rest, built for a task the kernel
+flies (:func:`agents.loop_kernel.mismatch` finds nothing), is flown instead by the compiled loop of
 :mod:`agents.loop_kernel`: the same arithmetic in one call (about 2x faster for 1,000 runs,
 far more for one run), equal to the step-by-step flight to rounding (tested). The pilot's own
 state is left at rest by the compiled flight (the step-by-step one leaves it at the end of the
@@ -40,12 +40,8 @@ def _compiled(task: TrackingTask, policy: Any, runs: int) -> bool:
     return (
         isinstance(policy, PilotModelPilot)
         and policy.num_envs == runs
-        and policy.dt == task.dt
-        and policy.max_control == task.max_control
-        and loop_kernel.supports(task)
-        and policy._i_e == task.obs_names.index("e")
-        and policy._i_p == task.obs_names.index("roll_rate")
         and policy.at_rest()
+        and loop_kernel.mismatch(task, policy) is None
     )
 
 

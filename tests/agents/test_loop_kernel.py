@@ -203,6 +203,14 @@ def test_bad_arguments_are_refused() -> None:
         fly_pilot_model(task, pilot, np.zeros((10, 3)))
     with pytest.raises(ValueError, match="names must be among"):
         fly_pilot_model(task, pilot, np.zeros((0, 2)), names=("e", "y"))
+    swapped = PilotModelPilot(
+        dt=task.dt,
+        obs_names=("roll_rate", "e", "roll_acceleration"),
+        max_control=task.max_control,
+        num_envs=2,
+    )
+    with pytest.raises(ValueError, match="at observation indices 1, 0"):
+        fly_pilot_model(task, swapped, np.zeros((0, 2)))
     with pytest.raises(ValueError, match=r"built for dt=0\.02"):
         fly_pilot_model(
             task, PilotModelPilot(dt=0.02, max_control=10.0, num_envs=2), np.zeros((0, 2))
