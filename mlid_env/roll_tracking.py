@@ -14,7 +14,7 @@ from mlid_env.forcing import random_phases
 from mlid_env.rendering import HumanRenderer, compensatory_frame
 from mlid_env.task import TrackingTask
 
-__all__ = ["RollTrackingEnv", "check_action"]
+__all__ = ["LoopState", "RollTrackingEnv", "check_action"]
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
@@ -61,7 +61,29 @@ def check_action(action: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
     return a
 
 
-class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
+class LoopState:
+    """The loop's state and its one-sample wiring, shared by the single and the vector env.
+
+    Holds ``_x``, ``_p``, ``_acc`` (roll angle, rate, acceleration), ``_cue`` and ``_felt``
+    (the motion filter's state and the felt rate and acceleration), stepped by the task's
+    discrete ``_plant`` and ``_motion``: floats in :class:`RollTrackingEnv`, ``(num_envs,)``
+    arrays in :class:`~mlid_env.vector.RollTrackingVectorEnv`, the same operations in both.
+    """
+
+    def _advance_loop(self, task: TrackingTask, u: Any, ft: Any, fd: Any) -> Any:
+        """One sample of the loop for the control ``u`` and forcing ``ft``, ``fd``: the state
+        moves to the next sample; returns the error ``e = ft - x`` at this one."""
+        x = self._x
+        e = ft - x
+        w = u + fd
+        self._x, self._p, self._acc = self._plant.step(x, self._p, w)
+        if task.motion_cues:
+            self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
+            self._felt = (felt[0], felt[1])
+        return e
+
+
+class RollTrackingEnv(LoopState, gym.Env[NDArray[np.float64], NDArray[np.float32]]):
     """Compensatory roll tracking of a ``Kc / s^2`` aircraft with target and disturbance.
 
     ## Description
@@ -250,12 +272,7 @@ class RollTrackingEnv(gym.Env[NDArray[np.float64], NDArray[np.float32]]):
         a = check_action(action, (1,))
         u = task.max_control * min(max(float(a[0]), -1.0), 1.0)
         ft, fd, x = self._ft[k], self._fd[k], self._x
-        e = ft - x
-        w = u + fd
-        self._x, self._p, self._acc = self._plant.step(x, self._p, w)
-        if task.motion_cues:
-            self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
-            self._felt = (felt[0], felt[1])
+        e = self._advance_loop(task, u, ft, fd)
         self._k = k + 1
         obs = self._obs()
         e_next = obs[0]

@@ -12,13 +12,13 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from mlid_env.rendering import compensatory_frame
-from mlid_env.roll_tracking import check_action
+from mlid_env.roll_tracking import LoopState, check_action
 from mlid_env.task import TrackingTask
 
 __all__ = ["RollTrackingVectorEnv"]
 
 
-class RollTrackingVectorEnv(VectorEnv):
+class RollTrackingVectorEnv(LoopState, VectorEnv):
     """``num_envs`` roll-tracking runs stepped together (same loop as ``RollTrackingEnv``).
 
     Dynamics, observations, rewards and ``info`` keys are those of
@@ -273,12 +273,7 @@ class RollTrackingVectorEnv(VectorEnv):
         k = self._k
         ft, fd = self._forcing(k)
         x = self._x
-        e = ft - x
-        w = u + fd
-        self._x, self._p, self._acc = self._plant.step(x, self._p, w)
-        if task.motion_cues:
-            self._cue, *felt = self._motion.step(self._cue, w, self._p, self._acc)
-            self._felt = (felt[0], felt[1])
+        e = self._advance_loop(task, u, ft, fd)
         self._k = k + 1
         return self._obs(*self._forcing(self._k)), (ft, fd, e, u, x)
 
