@@ -106,10 +106,19 @@ _OTHER_DELIMITERS = {";": "';'", "\t": "tabs", "|": "'|'"}
 # What numpy's and scipy's readers raise for a file that is not what its suffix says, found by
 # feeding them truncated, corrupted and random files (as tests/identification/
 # test_episode_properties.py does): zipfile and zlib errors, EOFError, OSError, ValueError,
-# NotImplementedError (a zip method or version) from numpy; from scipy.io also TypeError,
+# NotImplementedError (a zip method or version), RuntimeError (zipfile: an entry whose flags
+# say it is encrypted) from numpy; from scipy.io also TypeError,
 # IndexError, KeyError, OverflowError, struct.error, MemoryError (a damaged size) and
 # UnboundLocalError (a damaged MATLAB class code).
-_NPZ_FAILURES = (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError)
+_NPZ_FAILURES = (
+    zipfile.BadZipFile,
+    zlib.error,
+    EOFError,
+    OSError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+)
 _MAT_FAILURES = (
     *_NPZ_FAILURES,
     TypeError,

@@ -210,6 +210,18 @@ def test_crc_corrupt_npz(tmp_path: Path, npz_bytes: bytes) -> None:
         Episode.load(_write(tmp_path / "crc.npz", bytes(data)))
 
 
+def test_npz_with_an_entry_flagged_encrypted(tmp_path: Path, npz_bytes: bytes) -> None:
+    # A damaged flag byte in the central directory (found by the property test): zipfile
+    # raises RuntimeError ("encrypted, password required"), refused as a corrupt archive.
+    data = bytearray(npz_bytes)
+    data[npz_bytes.index(b"PK\x01\x02") + 8] |= 0x01  # general-purpose flag: encrypted
+    with pytest.raises(
+        EpisodeFormatError,
+        match=r"enc\.npz is not a complete \.npz archive \(truncated or corrupt: .*encrypted",
+    ):
+        Episode.load(_write(tmp_path / "enc.npz", bytes(data)))
+
+
 @pytest.mark.parametrize("suffix", [".npz", ".mat"])
 def test_empty_file(tmp_path: Path, suffix: str) -> None:
     # identify rows 27-28, Python API rows 34 and 36.
