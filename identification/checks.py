@@ -209,8 +209,8 @@ def as_signal(
     TypeError
         For values that are not numeric.
     SignalError
-        (or ``error``) For complex values, another number of dimensions, too few samples, NaN
-        or infinity, or a magnitude above :data:`MAX_MAGNITUDE`.
+        (or ``error``) For complex values, another number of dimensions, too few samples, no
+        runs (shape (0, samples)), NaN or infinity, or a magnitude above :data:`MAX_MAGNITUDE`.
     """
     if np.iscomplexobj(value):
         raise error(f"signal {name!r} is complex; expected real samples")
@@ -224,6 +224,8 @@ def as_signal(
         )
     if arr.shape[-1] < min_samples:
         raise error(f"signal {name!r} needs at least {min_samples} samples; got {arr.shape[-1]}")
+    if arr.shape[0] == 0:
+        raise error(f"signal {name!r} has no runs: shape {arr.shape}; expected at least one row")
     # One pass each for the largest and smallest value, no temporaries: NaN and infinity
     # show in them (a study checks millions of samples per chunk).
     peak = max(float(arr.max()), -float(arr.min()))

@@ -28,6 +28,8 @@ def test_good_signals_pass_unchanged() -> None:
         (np.ones((2, 2, 2)), r"shape \(samples,\) or \(runs, samples\); got \(2, 2, 2\)"),
         (np.ones(3), "needs at least 4 samples; got 3"),
         (np.array([1.0, np.nan, 2.0, 3.0]), "contains 1 NaN or infinite values"),
+        # No runs: the min/max pass has no identity on an empty array (found by hypothesis).
+        (np.zeros((0, 8)), r"signal 'u' has no runs: shape \(0, 8\)"),
     ],
 )
 def test_bad_signals_are_refused_by_name(value, match) -> None:

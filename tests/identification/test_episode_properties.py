@@ -200,3 +200,12 @@ def test_constructor_builds_or_refuses(drawn: tuple[dict[str, Any], int], dt: An
         except MlidError:
             return
     assert ep.u.dtype == np.float64 and np.isfinite(ep.u).all()
+
+
+def test_a_signal_with_no_runs_is_refused_naming_the_source() -> None:
+    """The case hypothesis found in CI: ``ft`` of shape (0, 2) crashed in a reduction."""
+    data = {name: np.zeros(2) for name in SIGNAL_NAMES}
+    data["ft"] = np.zeros((0, 2), dtype=np.int8)
+    data["t"] = np.array([0.0, 0.01])
+    with pytest.raises(MlidError, match=r"^user arrays: .*signal 'ft' has no runs"):
+        Episode.from_arrays(data, source="user arrays")
