@@ -15,6 +15,9 @@ of :func:`process_pool` therefore watches its parent, in two ways:
 
 Each worker also limits BLAS to one thread: one worker per core already uses them all, and
 nested BLAS threads made small QR calls up to 100x slower on a 2-core machine.
+
+Under glibc each worker keeps the memory it frees for its next chunk
+(:func:`keep_freed_memory`).
 """
 
 from __future__ import annotations
@@ -27,12 +30,13 @@ import sys
 import threading
 import time
 
-__all__ = ["WATCH_INTERVAL", "process_alive", "process_pool"]
+__all__ = ["WATCH_INTERVAL", "keep_freed_memory", "process_alive", "process_pool"]
 
 #: Seconds between two looks of a worker's watchdog at its parent.
 WATCH_INTERVAL = 0.5
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4  # mallopt parameters, <malloc.h>
 
 
 def process_pool(max_workers: int | None = None) -> cf.ProcessPoolExecutor:
@@ -73,6 +77,7 @@ def process_alive(pid: int) -> bool:
 def _init_worker(owner_pid: int) -> None:
     """Pool initializer: die with the owner (see the module's docstring), one BLAS thread."""
     _die_with_parent(owner_pid)
+    keep_freed_memory()
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
@@ -99,3 +104,36 @@ def _watch(owner_pid: int, parent: int) -> None:
         time.sleep(WATCH_INTERVAL)
         if os.getppid() != parent or not process_alive(owner_pid):
             os._exit(1)
+
+
+def keep_freed_memory() -> bool:
+    """Under glibc, serve large arrays from the heap and keep freed memory for reuse.
+
+    glibc maps each allocation above its mmap threshold (at most 32 MiB) afresh and unmaps
+    it when freed. A chunk's signals are 70-90 MB each, so every chunk would fault its
+    arrays in again, page by page, zeroed by the kernel. With ``M_MMAP_MAX = 0`` they come
+    from the heap instead, and with ``M_TRIM_THRESHOLD`` at its largest the heap is not
+    returned to the system between chunks, so the next chunk reuses the same pages.
+
+    Measured on 2 cores, ``mlid reproduce --runs 10000``, with and without, back to back:
+    page faults 310,000-321,000 -> 133,000-135,000, system CPU time 1.9-2.3 -> 1.3 s (the
+    wall time's own spread on this machine, 2 s, hides the 0.3-0.5 s this saves). The
+    largest process's peak memory rose from 486 to 518 MB: the heap holds what the chunk's
+    peak held, plus some fragmentation. Called in every worker of
+    :func:`process_pool`; elsewhere (musl, macOS, Windows) nothing changes.
+
+    Returns
+    -------
+    bool
+        Whether glibc took both settings.
+    """
+    if not hasattr(os, "confstr"):
+        return False
+    try:
+        if not os.confstr("CS_GNU_LIBC_VERSION"):
+            return False
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, ValueError, AttributeError):  # not glibc, or no such symbol
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_MAX, 0)) and bool(mallopt(_M_TRIM_THRESHOLD, 2**31 - 1))
