@@ -21,6 +21,8 @@ its traceback (exit status 1).
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import re
 import sys
 import warnings
@@ -203,7 +205,7 @@ def _show_warning(shown: Any) -> Any:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mlid`` console script.
+    """The ``mlid`` command line, its status returned (the console script is :func:`console`).
 
     Parameters
     ----------
@@ -242,5 +244,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, f"mlid: error: {message}\n")
 
 
+def console() -> None:
+    """The ``mlid`` console script and ``python -m mlid``: :func:`main`, then a quick exit.
+
+    When a sub-command has returned, its files are written and closed and its process pools
+    and clusters are shut down. What is left is Python's teardown of some 1,500 modules
+    (numba's LLVM, scipy, torch where loaded): 0.2-0.5 s on 2 cores that do nothing for the
+    user. So the standard streams and logging are flushed and the process ends at once
+    (``os._exit``) with the sub-command's status. An error (``SystemExit`` from a bad command
+    line or a project error, any other exception) takes Python's normal exit.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    logging.shutdown()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    console()

@@ -297,3 +297,21 @@ def test_console_shows_the_traceback_of_a_bug(recorded: Path, tmp_path: Path) ->
     assert (
         bad.stderr == f"mlid: error: no identification result at {str(tmp_path / 'none.json')!r}\n"
     )
+
+
+@pytest.mark.slow  # a fresh interpreter: make test-slow
+def test_console_exit_flushes_everything_and_keeps_the_status(tmp_path: Path) -> None:
+    # python -m mlid ends with os._exit after the sub-command: what it printed to a pipe
+    # (block-buffered) and the file it wrote must all be there, and the status must be 0.
+    out = tmp_path / "one.csv"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mlid", "simulate", "--runs", "1", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "mlid simulate: 1 run(s) of the pilot model, seed 0", proc.stdout
+    assert lines[-1].split()[:2] == ["wrote", str(out)], proc.stdout
+    assert Episode.load(out).n_samples == 8192
