@@ -11,6 +11,7 @@ from identification.checks import (
     check_dt,
     check_not_constant,
     check_same_shape,
+    run_ranges,
 )
 
 
@@ -46,3 +47,42 @@ def test_bad_dt_shapes_and_constants() -> None:
         check_same_shape({"u": np.ones(8), "e": np.ones(9)})
     with pytest.raises(SignalError, match=r"signal 'x' is constant in run\(s\) \[1\]"):
         check_not_constant("x", np.vstack([np.arange(8.0), np.ones(8)]))
+
+
+def _layouts(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """One (runs, samples) signal in the layouts a caller can hand over."""
+    runs = rows.T  # a simulation's: a view of time-major memory
+    return {
+        "time-major view": runs,
+        "C order": np.ascontiguousarray(runs),
+        "strided": runs[:, ::2],
+        "broadcast row": np.broadcast_to(runs[0], runs.shape),
+        "one run": runs[0],
+    }
+
+
+@pytest.mark.parametrize("poison", [None, np.nan, np.inf, -np.inf])
+def test_run_ranges_equal_numpys_reduction_in_every_layout(poison) -> None:
+    # Known answer: numpy's own min/max along the samples, exactly (min and max round
+    # nothing), NaN where a run holds a NaN; the compiled pass and the fallbacks alike.
+    rows = np.random.default_rng(1).standard_normal((300, 7))
+    if poison is not None:
+        rows[17, 3] = poison
+        rows[0, 5] = poison  # the first sample, which starts the compiled pass
+    for layout, arr in _layouts(rows).items():
+        lo, hi = run_ranges(arr)
+        np.testing.assert_array_equal(lo, arr.min(axis=-1), err_msg=layout)
+        np.testing.assert_array_equal(hi, arr.max(axis=-1), err_msg=layout)
+
+
+def test_the_compiled_pass_reads_a_time_major_view(monkeypatch: pytest.MonkeyPatch) -> None:
+    import identification.checks as checks
+
+    calls = []
+    kernel = checks._time_major_ranges
+    monkeypatch.setattr(
+        checks, "_time_major_ranges", lambda *a: calls.append(a[0].shape) or kernel(*a)
+    )
+    run_ranges(np.zeros((50, 4)).T)
+    run_ranges(np.zeros((4, 50)))  # C order: numpy's own contiguous reduction
+    assert calls == [(50, 4)]
