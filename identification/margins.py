@@ -21,10 +21,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from identification.compiled import read_only_float64
 from identification.errors import InputError
 from identification.frf import as_omega, as_response
 from identification.jsonio import to_jsonable
@@ -92,11 +94,12 @@ def crossover(
     .. math:: t = \frac{\ln|L_i|}{\ln|L_i| - \ln|L_{i+1}|}, \qquad
               \ln\omega_c = (1 - t)\ln\omega_i + t\ln\omega_{i+1},
 
-    and the phase, unwrapped along frequency, with the same ``t`` (also linear in
-    ``ln omega``). This is the interpolation between Fourier-coefficient points that the
-    paper blames for the large phase-margin errors of the FC method (Sec. V.B.5); on a dense
-    grid of a continuous response its error is second order in the grid step (use
-    :func:`crossover_of` for a callable).
+    and the phase, unwrapped along frequency (as ``np.unwrap``, bit for bit, but only up to
+    the bracket), with the same ``t`` (also linear in ``ln omega``). This is the
+    interpolation between Fourier-coefficient points that the paper blames for the large
+    phase-margin errors of the FC method (Sec. V.B.5); on a dense grid of a continuous
+    response its error is second order in the grid step (use :func:`crossover_of` for a
+    callable).
 
     Parameters
     ----------
@@ -122,19 +125,17 @@ def crossover(
         raise InputError(f"which must be 'first' or 'last'; got {which!r}")
     if np.any(Lc == 0):
         raise InputError("L is zero at some frequency; the log magnitude is undefined")
-    m = np.log(np.abs(Lc))
-    phase = np.unwrap(np.angle(Lc), axis=-1)
-    down = (m[..., :-1] >= 0) & (m[..., 1:] < 0)
-    has = np.any(down, axis=-1)
-    if which == "first":
-        i = np.argmax(down, axis=-1)
-    else:
-        i = down.shape[-1] - 1 - np.argmax(down[..., ::-1], axis=-1)
-    take = np.expand_dims(i, -1)
-    m0 = np.take_along_axis(m, take, -1)[..., 0]
-    m1 = np.take_along_axis(m, take + 1, -1)[..., 0]
-    p0 = np.take_along_axis(phase, take, -1)[..., 0]
-    p1 = np.take_along_axis(phase, take + 1, -1)[..., 0]
+    # log|L| and angle L by numpy's own (SIMD) loops, on L as given: the scalar abs, log and
+    # atan2 of a numba kernel differ from them in the last bit for 7-35 % of the values (seen
+    # on an AVX-512 machine). The kernel then finds the bracket and unwraps up to it only.
+    lead, n = Lc.shape[:-1], Lc.shape[-1]
+    m = read_only_float64(np.log(np.abs(Lc)).reshape(-1, n))
+    angle = read_only_float64(np.angle(Lc).reshape(-1, n))
+    i = np.empty(m.shape[0], dtype=np.intp)
+    has = np.empty(m.shape[0], dtype=np.bool_)
+    m0, m1, p0, p1 = np.empty((4, m.shape[0]))
+    _bracket(m, angle, which == "last", i, has, m0, m1, p0, p1)
+    i, has, m0, m1, p0, p1 = (a.reshape(lead) for a in (i, has, m0, m1, p0, p1))
     lw = np.log(om)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = m0 / (m0 - m1)
@@ -226,3 +227,66 @@ def crossover_of(
     w_c = float(np.exp(s_c))
     phase_c = float(np.angle(np.asarray(L(np.array([w_c])))[0]))  # the wrap makes any branch do
     return Crossover(omega_c=w_c, phase_margin_deg=float(_wrap_deg(180.0 + np.degrees(phase_c))))
+
+
+#: ``np.unwrap``'s period and half period [rad] (``2 pi / 2`` is ``pi`` exactly).
+_PERIOD = 2.0 * np.pi
+_HALF = _PERIOD / 2.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _bracket(
+    m: NDArray[np.float64],
+    angle: NDArray[np.float64],
+    last: bool,
+    i_out: NDArray[np.intp],
+    has_out: NDArray[np.bool_],
+    m0_out: NDArray[np.float64],
+    m1_out: NDArray[np.float64],
+    p0_out: NDArray[np.float64],
+    p1_out: NDArray[np.float64],
+) -> None:
+    """Per run (row): the first (or ``last``) downward crossing ``m[i] >= 0 > m[i + 1]`` of the
+    log magnitude ``m``, and the phase ``angle`` unwrapped up to ``i + 1``.
+
+    The unwrapping repeats ``np.unwrap``'s operations in its order, so that the phases equal
+    its output bit for bit: ``dd = p[k + 1] - p[k]``, ``ddmod = mod(dd + pi, 2 pi) - pi``
+    (Python's ``mod``: the sign of the divisor), ``ddmod = pi`` where it is ``-pi`` and
+    ``dd > 0``, the correction ``ddmod - dd`` (0 where ``|dd| < pi``) summed from ``k = 0``
+    in sequence, ``up[k + 1] = p[k + 1] + sum``. A run without a crossing gets ``i = 0``
+    (as ``argmax`` of no hit) and ``has`` False.
+    """
+    runs, n = m.shape
+    for r in range(runs):
+        i = -1
+        if last:
+            for k in range(n - 2, -1, -1):
+                if m[r, k] >= 0 and m[r, k + 1] < 0:
+                    i = k
+                    break
+        else:
+            for k in range(n - 1):
+                if m[r, k] >= 0 and m[r, k + 1] < 0:
+                    i = k
+                    break
+        has_out[r] = i >= 0
+        i = max(i, 0)
+        i_out[r] = i
+        m0_out[r] = m[r, i]
+        m1_out[r] = m[r, i + 1]
+        total = 0.0
+        up = angle[r, 0]
+        for k in range(i + 1):
+            if k == i:
+                p0_out[r] = up
+            dd = angle[r, k + 1] - angle[r, k]
+            correction = 0.0
+            if not abs(dd) < _HALF:  # np.unwrap computes and then discards the rest
+                # numba's float % is Python's (and np.mod's): fmod, then the divisor's sign
+                ddmod = (dd + _HALF) % _PERIOD - _HALF
+                if ddmod == -_HALF and dd > 0:
+                    ddmod = _HALF
+                correction = ddmod - dd
+            total = correction if k == 0 else total + correction
+            up = angle[r, k + 1] + total
+        p1_out[r] = up

@@ -5,11 +5,14 @@ from __future__ import annotations
 import warnings
 
 import control
+import numba
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
+from identification import margins
+from identification.frf import as_omega, as_response
 from identification.margins import NoCrossoverWarning, crossover, crossover_of, open_loop
 from identification.metrics import to_frd
 from identification.pilot_model import PilotModelParameters, hc_frf
@@ -156,3 +159,159 @@ def test_no_crossing_gives_no_overflow_warning():
         with pytest.warns(NoCrossoverWarning, match="1 of 2"):
             c = crossover(omega, L)
     assert np.isnan(c.omega_c[0]) and np.isfinite(c.omega_c[1])
+
+
+# --- The compiled bracket search (margins._bracket) against the numpy implementation it replaced
+
+
+def _reference(omega, L, which="first"):
+    """``crossover`` as it was before the kernel (whole-grid ``np.unwrap``, ``argmax``), kept
+    here verbatim as the reference: ``(omega_c, phase_margin_deg, n_missing)``."""
+    Lc = as_response("L", L)
+    om = as_omega(omega, Lc.shape[-1])
+    m = np.log(np.abs(Lc))
+    phase = np.unwrap(np.angle(Lc), axis=-1)
+    down = (m[..., :-1] >= 0) & (m[..., 1:] < 0)
+    has = np.any(down, axis=-1)
+    if which == "first":
+        i = np.argmax(down, axis=-1)
+    else:
+        i = down.shape[-1] - 1 - np.argmax(down[..., ::-1], axis=-1)
+    take = np.expand_dims(i, -1)
+    m0 = np.take_along_axis(m, take, -1)[..., 0]
+    m1 = np.take_along_axis(m, take + 1, -1)[..., 0]
+    p0 = np.take_along_axis(phase, take, -1)[..., 0]
+    p1 = np.take_along_axis(phase, take + 1, -1)[..., 0]
+    lw = np.log(om)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = m0 / (m0 - m1)
+    t = np.where(has, t, 0.0)
+    omega_c = np.exp(lw[i] + t * (lw[i + 1] - lw[i]))
+    pm = margins._wrap_deg(180.0 + np.degrees(p0 + t * (p1 - p0)))
+    omega_c = np.where(has, omega_c, np.nan)
+    pm = np.where(has, pm, np.nan)
+    n_missing = int(np.size(has) - np.count_nonzero(has))
+    if omega_c.ndim == 0:
+        return float(omega_c), float(pm), n_missing
+    return omega_c, pm, n_missing
+
+
+def _assert_same_as_reference(omega, L, which="first"):
+    """``crossover`` equals :func:`_reference` bit for bit (tolerance 0: the kernel repeats
+    ``np.unwrap``'s floating-point operations in order, and log|L| and angle L still come from
+    the same numpy calls), nans and the warning included. Returns the reference's result."""
+    ref_w, ref_pm, n_missing = _reference(omega, L, which)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        c = crossover(omega, L, which=which)
+    assert [w.category for w in caught] == [NoCrossoverWarning] * bool(n_missing)
+    if n_missing:
+        assert f" {n_missing} of {np.size(ref_w)} responses" in str(caught[0].message)
+    assert type(c.omega_c) is type(ref_w) and type(c.phase_margin_deg) is type(ref_pm)
+    got = np.asarray([c.omega_c, c.phase_margin_deg])
+    want = np.asarray([ref_w, ref_pm])
+    assert got.shape == want.shape
+    assert got.tobytes() == want.tobytes()  # bit for bit, the sign of zero and nans included
+    return ref_w, ref_pm
+
+
+@pytest.fixture(scope="module")
+def noisy_open_loops(true_params, input_omega):
+    """1,000 runs of Table 1's open loops with 20 % complex noise, on the study's dense grid
+    (``mlid.study.settings.DENSE_OMEGA``) and on the 24 input frequencies."""
+    from mlid.study.settings import DENSE_OMEGA
+
+    rng = np.random.default_rng(20260)
+    fc = np.sort(np.concatenate([input_omega["fd"], input_omega["ft"]]))
+    out = []
+    for omega in (DENSE_OMEGA, fc):
+        for H in (true_params.Hpe, true_params.Hpx):
+            noise = rng.standard_normal((1000, omega.size, 2)) @ np.array([1.0, 1j])
+            out.append((omega, H(omega) * hc_frf(omega) * (1 + 0.2 * noise)))
+    return out
+
+
+@pytest.mark.parametrize("which", ["first", "last"])
+def test_kernel_equals_numpy_on_noisy_pilot_loops(noisy_open_loops, which):
+    several = 0
+    for omega, L in noisy_open_loops:
+        w, _ = _assert_same_as_reference(omega, L, which)
+        other, _, _ = _reference(omega, L, "last" if which == "first" else "first")
+        several += np.count_nonzero(w != other)
+    assert several > 0  # the noise makes runs with several crossings: first and last differ
+
+
+@pytest.mark.parametrize("which", ["first", "last"])
+def test_kernel_equals_numpy_on_random_responses(which):
+    """Random log magnitudes about 0 (several crossings, some runs with none), some exactly 0
+    (``|L| = 1``, the ``>=`` of the bracket), and random phases, a quarter of them on the
+    axes (so that phase steps of exactly +-pi and -2 pi meet np.unwrap's boundary rule), in
+    leading shape (3, 40) and non-contiguous."""
+    rng = np.random.default_rng(7)
+    omega = np.geomspace(0.1, 10.0, 30)
+    shift = rng.choice([-3.0, 0.0, 3.0], size=(3, 40, 1))  # -3, +3: mostly no crossing
+    mag = np.exp(shift + np.cumsum(rng.normal(0.0, 0.7, (3, 40, 30)), axis=-1) / 3)
+    mag[rng.random(mag.shape) < 0.1] = 1.0
+    L = mag * np.exp(1j * rng.uniform(-np.pi, np.pi, mag.shape))
+    on_axis = rng.random(mag.shape) < 0.25
+    # 1, j, -1 (angle pi), -j, -1 - 0j (angle -pi)
+    units = np.array([1, 1j, -1, -1j, complex(-1.0, -0.0)])
+    L[on_axis] = mag[on_axis] * units[rng.integers(0, 5, np.count_nonzero(on_axis))]
+    L.imag[on_axis & (L.real < 0) & (rng.random(mag.shape) < 0.5)] = -0.0
+    assert {np.pi, -np.pi, np.pi / 2, 0.0} <= set(np.angle(L).ravel())
+    assert np.count_nonzero(np.abs(L) == 1.0) > 100
+    w, _ = _assert_same_as_reference(omega, L, which)
+    assert 0 < np.count_nonzero(np.isnan(w)) < w.size
+    _assert_same_as_reference(omega, np.swapaxes(np.swapaxes(L, 0, 2).copy(), 0, 2), which)
+    _assert_same_as_reference(omega, L[::2, 1::3], which)  # strided views
+    _assert_same_as_reference(omega[:15], L[..., 15:], which)  # offset view
+
+
+def test_kernel_equals_numpy_where_the_phase_wraps_many_times():
+    """A 40 s delay: the phase of ``K e^{-j omega tau} / (j omega)`` falls by 400 rad (64
+    turns) over 0.1-10 rad/s in steps of up to 0.3 pi; crossing at K rad/s."""
+    omega = np.geomspace(0.1, 10.0, 2000)
+    K = np.array([0.3, 2.0, 7.0, 50.0])[:, None]
+    L = K * np.exp(-1j * omega * 40.0) / (1j * omega)
+    assert np.ptp(np.unwrap(np.angle(L[2]))) > 60 * 2 * np.pi
+    for which in ("first", "last"):
+        w, pm = _assert_same_as_reference(omega, L, which)
+        assert_allclose(w[:3], K[:3, 0], rtol=1e-6)  # |L| = K / omega: log-log linear
+        # PM = 90 deg - K tau, wrapped: the phase, linear in omega, is interpolated in
+        # ln omega; over a grid step h = 0.0023 that errs by h^2/8 tau omega < 2e-4 rad.
+        want = margins._wrap_deg(90.0 - np.degrees(K[:3, 0] * 40.0))
+        assert_allclose(pm[:3], want, atol=0.02)
+        assert np.isnan(w[3]) and np.isnan(pm[3])
+
+
+def test_kernel_equals_numpy_without_crossing_and_for_one_response():
+    omega = np.geomspace(0.1, 10.0, 24)
+    above = 5.0 * np.exp(-0.3j * omega) / (1j * omega) ** 0.1  # |L| > 1 throughout
+    L = np.stack([above, above / 50.0, above / 5.0])  # above, below, crossing
+    w, _ = _assert_same_as_reference(omega, L)
+    assert np.isnan(w[:2]).all() and np.isfinite(w[2])
+    for row in L:  # 1-D: floats, nan with the warning where no crossing
+        for which in ("first", "last"):
+            w, pm = _assert_same_as_reference(omega, row, which)
+            assert isinstance(w, float) and isinstance(pm, float)
+    _assert_same_as_reference(omega, L[:0])  # no runs: empty arrays, no warning
+
+
+def test_crossover_runs_the_compiled_kernel(monkeypatch, noisy_open_loops):
+    """One call of the compiled kernel per ``crossover``, one compiled signature whatever the
+    layout of ``L``: a kernel silently disabled (NUMBA_DISABLE_JIT) or bypassed fails here."""
+    kernel = margins._bracket
+    assert isinstance(kernel, numba.core.registry.CPUDispatcher)
+    calls = []
+
+    def counted(*args):
+        calls.append(args[0].shape)
+        return kernel(*args)
+
+    monkeypatch.setattr(margins, "_bracket", counted)
+    omega, L = noisy_open_loops[0]
+    crossover(omega, L)
+    crossover(omega, L[::3].T.copy().T, which="last")
+    crossover(omega, L[0])
+    assert calls == [(1000, 240), (334, 240), (1, 240)]
+    assert len(kernel.signatures) == 1
