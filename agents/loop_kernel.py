@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.pilot_model import PilotModelPilot
+from identification.checks import run_ranges
 from identification.compiled import read_only_float64
 from mlid_env.plant import DiscreteDoubleIntegrator
 from mlid_env.task import TrackingTask
@@ -135,7 +136,8 @@ def fly_pilot_model(
     runs = pilot.num_envs
     if n.ndim != 2 or n.shape[1] != runs:
         raise ValueError(f"remnant must have shape (steps, {runs}); got {n.shape}")
-    if n.size and not (np.isfinite(n.max()) and np.isfinite(n.min())):
+    # each run's range in one pass over the time-major remnant (NaN where a run holds one)
+    if n.size and not all(np.isfinite(v).all() for v in run_ranges(n.T)):
         raise ValueError("remnant must be finite; it holds NaN or infinite values")
     unknown = set(names) - {"ft", "fd", "e", "u", "x"}
     if unknown:

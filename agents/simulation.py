@@ -43,12 +43,13 @@ from typing import Any
 
 import numpy as np
 import scipy.signal
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from agents.closed_loop import slowest_time_constant
 from agents.pilot_model import PilotModelPilot
 from agents.recording import fly, record
 from agents.remnant import remnant_filter, unit_remnant
+from agents.superposition import scale_and_shift, window_moments
 from identification.episode import SIGNALS, Episode
 from identification.errors import InputError
 from identification.pilot_model import PilotModelParameters
@@ -153,9 +154,8 @@ def noise_settle_time(
 
 
 def _column_var(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Variance of each column of a time-major ``(samples, runs)`` array, no temporaries."""
-    mean = x.mean(axis=0)
-    return np.einsum("ij,ij->j", x, x) / x.shape[0] - mean**2
+    """Variance of each column of a time-major ``(samples, runs)`` array, in one pass."""
+    return window_moments(x, np.zeros(x.shape[0]))[1]
 
 
 def remnant_gains(
@@ -204,7 +204,8 @@ def remnant_gains(
     if definition not in ("n", "contribution"):
         raise ValueError(f"definition must be 'n' or 'contribution'; got {definition!r}")
     uf = np.ravel(u_f) - np.mean(u_f)
-    var_un = _column_var(u_n0)
+    # One pass per signal: the variances and the covariance with uf (agents.superposition).
+    _, var_un, cross = window_moments(u_n0, uf)
     if definition == "n":
         var_n0 = _column_var(n0)
         a = var_n0 - r * var_un
@@ -219,7 +220,7 @@ def remnant_gains(
             )
     else:
         a = (1.0 - r) * var_un
-    b = -2 * r * (uf @ u_n0) / uf.size  # uf has zero mean: no need to centre u_n0
+    b = -2 * r * cross / uf.size  # uf has zero mean: no need to centre u_n0
     c = -r * np.mean(uf**2)
     return (-b + np.sqrt(b**2 - 4 * a * c)) / (2 * a)
 
@@ -347,18 +348,20 @@ def deterministic_part(
 
 
 def _superpose(
-    det: Episode, rows: dict[str, NDArray[np.float64]], g: NDArray[np.float64]
+    det: Episode, rows: dict[str, NDArray[np.float64]], g: NDArray[np.float64], max_control: float
 ) -> dict[str, NDArray[np.float64]]:
     """Signals ``(runs, samples)`` of ``det + g * remnant response`` (``rows``, time-major).
 
     ``rows`` is scaled and shifted in place; ``ft`` and ``fd`` (zero in the remnant flight)
-    are the deterministic part's, shared as read-only broadcast views (no copies).
+    are the deterministic part's, shared as read-only broadcast views (no copies). The
+    control must stay within ``max_control`` (:func:`_check_bounds`).
     """
     out = {}
     for name, arr in rows.items():
-        arr *= g
-        if name != "n":
-            arr += getattr(det, name)[0][:, None]
+        # arr = g arr (+ the noise-free run), in one pass (agents.superposition)
+        lo, hi = scale_and_shift(arr, g, None if name == "n" else getattr(det, name)[0])
+        if name == "u":
+            _check_bounds(lo, hi, max_control)
         out[name] = arr.T
     b, nm = g.size, det.n_samples
     for name in ("ft", "fd"):
@@ -459,7 +462,7 @@ def iter_pilot_model_chunks(
         b = min(chunk_size, runs - start)
         if remnant_ratio == 0:
             sig = {name: np.repeat(getattr(det, name), b, axis=0) for name in SIGNALS}
-            _check_bounds(sig["u"], task.max_control)
+            _check_bounds(sig["u"].min(), sig["u"].max(), task.max_control)
             yield dataclasses.replace(det, n=np.zeros((b, nm)), metadata=meta, **sig)
             continue
         n0 = unit_remnant(rng, b, quiet.total_steps, task.dt)
@@ -470,8 +473,7 @@ def iter_pilot_model_chunks(
             g = remnant_gains(det.u[0], rows["u"], rows["n"], remnant_ratio, remnant_definition)
         else:
             g = np.full(b, g_common)
-        out = _superpose(det, rows, g)
-        _check_bounds(out["u"], task.max_control)
+        out = _superpose(det, rows, g, task.max_control)
         yield dataclasses.replace(det, metadata=meta, **out)
 
 
@@ -514,8 +516,9 @@ def simulate_pilot_model(runs: int = 1, *, progress: bool = False, **options: An
     return dataclasses.replace(first, **sig)
 
 
-def _check_bounds(u: NDArray[np.float64], max_control: float) -> None:
-    peak = max(float(u.max()), -float(u.min()))  # no |u| temporary
+def _check_bounds(lo: ArrayLike, hi: ArrayLike, max_control: float) -> None:
+    """Refuse a control whose smallest ``lo`` or largest ``hi`` value is beyond the bound."""
+    peak = max(float(np.max(hi)), -float(np.min(lo)))
     if peak > max_control:
         raise ValueError(
             f"the control reached |u| = {peak:.3g} beyond max_control = {max_control}: the action "
