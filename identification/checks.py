@@ -278,10 +278,10 @@ def check_not_constant(
     error : type of Exception
         The exception raised.
     """
-    lo, hi = run_ranges(arr)
     if rtol == 0.0:
-        flat = hi == lo
+        flat = ~_varies(arr)
     else:
+        lo, hi = run_ranges(arr)
         scale = np.maximum(np.maximum(hi, -lo), 1e-300)
         flat = hi - lo <= rtol * scale
     if np.any(flat):
@@ -341,3 +341,42 @@ def _time_major_ranges(
         if bad[r] != 0.0 or t[0, r] - t[0, r] != 0.0:
             return False
     return True
+
+
+def _varies(arr: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether each run holds a sample other than its first (NaN counts as other, as in
+    ``max != min``): compiled and stopping at the first sample that differs in every run
+    (the second, for any recorded signal), where ``max`` and ``min`` read every sample."""
+    if arr.ndim == 2 and arr.shape[0] > 1 and arr.strides[0] == 0:
+        return np.broadcast_to(_varies(arr[:1]), arr.shape[:1])
+    if arr.ndim == 2 and arr.T.flags.c_contiguous and arr.dtype == np.float64 and arr.size:
+        return _time_major_varies(read_only_float64(arr.T))
+    rows = read_only_float64(arr.reshape(-1, arr.shape[-1]))
+    return _run_major_varies(rows).reshape(arr.shape[:-1])
+
+
+@numba.njit(cache=True, nogil=True)
+def _time_major_varies(t: NDArray[np.float64]) -> NDArray[np.bool_]:
+    n, runs = t.shape
+    varies = np.zeros(runs, dtype=np.bool_)
+    left = runs
+    for k in range(1, n):
+        if left == 0:
+            break
+        for r in range(runs):
+            if not varies[r] and not t[k, r] == t[0, r]:
+                varies[r] = True
+                left -= 1
+    return varies
+
+
+@numba.njit(cache=True, nogil=True)
+def _run_major_varies(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+    runs, n = x.shape
+    varies = np.zeros(runs, dtype=np.bool_)
+    for r in range(runs):
+        for k in range(1, n):
+            if not x[r, k] == x[r, 0]:
+                varies[r] = True
+                break
+    return varies

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,25 @@ def test_the_compiled_pass_reads_a_time_major_view(monkeypatch: pytest.MonkeyPat
     run_ranges(np.zeros((50, 4)).T)
     run_ranges(np.zeros((4, 50)))  # C order: numpy's own contiguous reduction
     assert calls == [(50, 4)]
+
+
+@pytest.mark.parametrize("poison", [None, np.nan])
+def test_constant_runs_are_those_whose_max_equals_their_min(poison) -> None:
+    # Known answer: the definition, max == min per run, in every layout; the compiled
+    # check stops at the first differing sample, so constant runs late in the chunk, a run
+    # that differs only at its last sample, and NaN (never equal: not constant) are probed.
+    rows = np.random.default_rng(2).standard_normal((64, 9))
+    rows[:, 2] = 1.5  # constant
+    rows[:, 7] = 0.0
+    rows[-1, 7] = 1e-300  # differs at the last sample only
+    rows[:, 8] = -2.0
+    if poison is not None:
+        rows[:, 8] = poison  # all NaN: max != min (NaN), so not constant
+    from identification.checks import _varies
+
+    for layout, arr in _layouts(rows).items():
+        want = ~(arr.max(axis=-1) == arr.min(axis=-1))
+        np.testing.assert_array_equal(_varies(arr), want, err_msg=layout)
+    flat = "[2]" if poison is not None else "[2, 8]"
+    with pytest.raises(SignalError, match=rf"signal 'e' is constant in run\(s\) {re.escape(flat)}"):
+        check_not_constant("e", rows.T)
