@@ -87,9 +87,12 @@ def _lfilter_time_major(
     m = b.size - 1
     z = np.zeros((m + 1, runs))  # z[m] stays 0: the last state's update has no z_{m}
     for k in range(n):
+        xk, yk = x[k], y[k]
+        # each state's update over all runs at once (the runs vectorise; the same operations
+        # per run as with the states innermost)
         for r in range(runs):
-            xk = x[k, r]
-            yk = z[0, r] + b[0] * xk
-            for i in range(m):
-                z[i, r] = z[i + 1, r] + xk * b[i + 1] - yk * a[i + 1]
-            y[k, r] = yk
+            yk[r] = z[0, r] + b[0] * xk[r]
+        for i in range(m):
+            bi, ai = b[i + 1], a[i + 1]
+            for r in range(runs):
+                z[i, r] = z[i + 1, r] + xk[r] * bi - yk[r] * ai
