@@ -8,6 +8,7 @@ stderr; refusals (:class:`~mlid.study.StudyError`) end the command with exit sta
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
@@ -107,17 +108,28 @@ def _executor(args: argparse.Namespace) -> Any:
     return dask_executor(scheduler)
 
 
-def _preload() -> Any:
-    """An ``on_chunk`` callback that imports matplotlib in a thread once the first chunk is
-    stored, while this process waits for the others (the report then starts drawing at once)."""
+def _preload(chunks: int, workers: int | None = None) -> Any:
+    """An ``on_chunk`` callback that imports matplotlib in a thread once a worker has no
+    chunk left to take, while this process waits for the others (the report then starts
+    drawing at once).
+
+    That is after ``chunks - workers + 1`` chunks are stored (one per core by default): from
+    then on a core is idle until the last chunk arrives, and the import (0.8 s of CPU) runs
+    there instead of taking its time from the workers, as it did when it started with the
+    first chunk. A resumed study may compute fewer chunks than that: the report then
+    imports matplotlib itself.
+    """
     import threading
 
     from mlid.report.figures import PRELOAD_THREAD, preload_matplotlib
 
+    threshold = max(1, chunks - (workers or os.cpu_count() or 1) + 1)
+    stored: list[int] = []
     started: list[threading.Thread] = []
 
     def on_chunk(index: int) -> None:
-        if not started:
+        stored.append(index)
+        if not started and len(stored) >= threshold:
             started.append(
                 threading.Thread(target=preload_matplotlib, name=PRELOAD_THREAD, daemon=True)
             )
@@ -142,7 +154,11 @@ def _run(
 
     try:
         result = run_study(
-            settings, out, executor=executor, progress=not args.quiet, on_chunk=_preload()
+            settings,
+            out,
+            executor=executor,
+            progress=not args.quiet,
+            on_chunk=_preload(settings.n_chunks),
         )
         # The main report first: a failing sweep must not lose it.
         summary = write_report(result, out, started=t0)
