@@ -53,6 +53,7 @@ Seed paper, Sec. III, Eqs. (1)-(11).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -189,10 +190,7 @@ def _dft(x: NDArray[np.float64], kk: NDArray[np.int64], method: str) -> NDArray[
     if method == "auto":
         method = "matmul" if kk.size <= 2 * np.log2(n) else "rfft"
     if method == "matmul":
-        # Exact twiddles: reduce k n modulo N in integers before scaling to an angle.
-        angle = (2 * np.pi / n) * (np.outer(np.arange(n, dtype=np.int64), kk) % n)
-        w = np.concatenate([np.cos(angle), np.sin(angle)], axis=1)
-        y = x @ w
+        y = x @ _twiddles(n, tuple(int(k) for k in kk))
         return y[..., : kk.size] - 1j * y[..., kk.size :]
     if method == "rfft":
         if x.ndim == 1:
@@ -202,6 +200,19 @@ def _dft(x: NDArray[np.float64], kk: NDArray[np.int64], method: str) -> NDArray[
             out[i : i + _RFFT_CHUNK] = scipy.fft.rfft(x[i : i + _RFFT_CHUNK], workers=-1)[:, kk]
         return out
     raise FourierIdentificationError(f"method must be 'auto', 'matmul' or 'rfft'; got {method!r}")
+
+
+@functools.lru_cache(maxsize=8)
+def _twiddles(n: int, bins: tuple[int, ...]) -> NDArray[np.float64]:
+    """The ``(n, 2 m)`` cosines and sines of ``bins``, read-only; cached: every chunk of a
+    study transforms its runs at the same bins (12 ms to build for 8192 samples, 24 bins)."""
+    # Exact twiddles: reduce k n modulo N in integers before scaling to an angle.
+    angle = (2 * np.pi / n) * (
+        np.outer(np.arange(n, dtype=np.int64), np.array(bins, dtype=np.int64)) % n
+    )
+    w = np.concatenate([np.cos(angle), np.sin(angle)], axis=1)
+    w.flags.writeable = False
+    return w
 
 
 @dataclass(frozen=True, eq=False)

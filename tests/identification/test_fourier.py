@@ -193,6 +193,21 @@ def test_dft_methods_agree_with_numpy(shape: tuple[int, ...]) -> None:
         assert_allclose(dft_coefficients(x, k, method=method), ref, atol=1e-11 * np.abs(ref).max())
 
 
+def test_matmul_twiddles_are_built_once_per_bins_and_read_only() -> None:
+    # Every chunk of a study transforms at the same bins: the cosines and sines are cached.
+    # A second call is the first's result bit for bit, and nobody can change the cache.
+    from identification.fourier import _twiddles
+
+    x = np.random.default_rng(2).standard_normal((3, N))
+    k = np.array([5, 6, 211])
+    _twiddles.cache_clear()
+    first = dft_coefficients(x, k, method="matmul")
+    np.testing.assert_array_equal(dft_coefficients(x, k.astype(np.int32), method="matmul"), first)
+    assert _twiddles.cache_info().hits == 1 and _twiddles.cache_info().misses == 1
+    w = _twiddles(N, (5, 6, 211))
+    assert w.shape == (N, 6) and not w.flags.writeable
+
+
 def test_dft_of_a_broadcast_row_is_that_rows_for_every_run() -> None:
     # A row shared by every run (a broadcast view, as the simulated forcing functions are)
     # is transformed once; each run gets the row's coefficients (numpy's FFT: the reference).
