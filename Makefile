@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-slow test-full lint bench clean
+.PHONY: setup bytecode demo test test-slow test-full lint bench clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -15,7 +15,13 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-demo: $(STAMP)
+# The project's own bytecode, compiled where Python does not write it itself
+# (PYTHONDONTWRITEBYTECODE, as on this machine): 0.15-0.25 s off every command's start.
+# Only changed sources are compiled again.
+bytecode: $(STAMP)
+	$(PY) -m compileall -q identification agents mlid mlid_env
+
+demo: $(STAMP) bytecode
 	$(VENV)/bin/mlid reproduce --runs 10000 --out mlid-report
 
 # One BLAS thread: the tests' many small QR/lstsq calls run far slower with threads on 2 cores.
