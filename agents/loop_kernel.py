@@ -129,6 +129,7 @@ def fly_pilot_model(
         If the task is not one the kernel flies, the pilot was not built for it
         (:func:`mismatch`), or the remnant does not fit it.
     """
+    # Long function: the checks, the kernel's packed arguments and its one call, in order.
     reason = mismatch(task, pilot)
     if reason is not None:
         raise ValueError(reason)

@@ -7,9 +7,9 @@ response to its own unit remnant, scaled by that run's gain ``g``
 ``n0`` and its covariance with the noise-free control, the sum scales and shifts four
 signals and bounds the control. Written with numpy, that was 14 passes over memory
 (means, ``einsum``, a matrix product, ``*=``, ``+=``, ``max``, ``min``); here it is one pass
-per signal, the runs innermost on the time-major ``(samples, runs)`` arrays. The
-arithmetic per sample is numpy's, in the same order (sums accumulated sample by sample),
-except the covariance, which BLAS summed in blocks: it agrees to rounding.
+per signal, the runs innermost on the time-major ``(samples, runs)`` arrays. The scaling
+and shift are numpy's operations (bit for bit); the sums are accumulated sample by sample,
+where numpy and BLAS may sum in other orders: they agree to rounding.
 """
 
 from __future__ import annotations
@@ -76,7 +76,11 @@ def scale_and_shift(
         checks them).
     """
     if a.ndim != 2 or not a.flags.c_contiguous or not a.flags.writeable or a.dtype != float:
-        raise ValueError("a must be a writeable, C-contiguous float64 (samples, runs) array")
+        raise ValueError(
+            "a must be a writeable, C-contiguous float64 (samples, runs) array; got shape "
+            f"{a.shape}, dtype {a.dtype}, C-contiguous {a.flags.c_contiguous}, writeable "
+            f"{a.flags.writeable}"
+        )
     gs = read_only_float64(g)
     d = read_only_float64(np.zeros(a.shape[0]) if shift is None else shift)
     if gs.shape != (a.shape[1],) or d.shape != (a.shape[0],):

@@ -278,6 +278,7 @@ def check_not_constant(
     error : type of Exception
         The exception raised.
     """
+    arr = np.asarray(arr, dtype=float)
     if rtol == 0.0:
         flat = ~_varies(arr)
     else:
@@ -306,7 +307,8 @@ def run_ranges(arr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[n
     Returns
     -------
     lo, hi : ndarray
-        Shape ``arr.shape[:-1]``.
+        Shape ``arr.shape[:-1]`` (numpy scalars for one run; read-only broadcast views for a
+        broadcast row).
     """
     if arr.ndim == 2 and arr.shape[0] > 1:
         if arr.strides[0] == 0:
@@ -345,8 +347,9 @@ def _time_major_ranges(
 
 def _varies(arr: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Whether each run holds a sample other than its first (NaN counts as other, as in
-    ``max != min``): compiled and stopping at the first sample that differs in every run
-    (the second, for any recorded signal), where ``max`` and ``min`` read every sample."""
+    ``max != min`` for runs of two or more samples): compiled and stopping at the first
+    sample that differs in every run (the second, for any recorded signal), where ``max``
+    and ``min`` read every sample."""
     if arr.ndim == 2 and arr.shape[0] > 1 and arr.strides[0] == 0:
         return np.broadcast_to(_varies(arr[:1]), arr.shape[:1])
     if arr.ndim == 2 and arr.T.flags.c_contiguous and arr.dtype == np.float64 and arr.size:

@@ -190,7 +190,10 @@ def _dft(x: NDArray[np.float64], kk: NDArray[np.int64], method: str) -> NDArray[
     if method == "auto":
         method = "matmul" if kk.size <= 2 * np.log2(n) else "rfft"
     if method == "matmul":
-        y = x @ _twiddles(n, tuple(int(k) for k in kk))
+        bins = tuple(int(k) for k in kk)
+        # tables up to 16 MB are cached (a study's: 3 MB), larger ones built for the call
+        table = _twiddles if n * len(bins) <= 2**20 else _twiddles.__wrapped__
+        y = x @ table(n, bins)
         return y[..., : kk.size] - 1j * y[..., kk.size :]
     if method == "rfft":
         if x.ndim == 1:

@@ -254,7 +254,7 @@ def _bracket(
     (Python's ``mod``: the sign of the divisor), ``ddmod = pi`` where it is ``-pi`` and
     ``dd > 0``, the correction ``ddmod - dd`` (0 where ``|dd| < pi``) summed from ``k = 0``
     in sequence, ``up[k + 1] = p[k + 1] + sum``. A run without a crossing gets ``i = 0``
-    (as ``argmax`` of no hit) and ``has`` False.
+    and ``has`` False (its values are set to NaN by the caller, whichever ``which``).
     """
     runs, n = m.shape
     for r in range(runs):

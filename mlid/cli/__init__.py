@@ -252,11 +252,18 @@ def console() -> None:
     (numba's LLVM, scipy, torch where loaded): 0.2-0.5 s on 2 cores that do nothing for the
     user. So the standard streams and logging are flushed and the process ends at once
     (``os._exit``) with the sub-command's status. An error (``SystemExit`` from a bad command
-    line or a project error, any other exception) takes Python's normal exit.
+    line or a project error, any other exception) takes Python's normal exit. Nothing of the
+    package registers an ``atexit`` hook; one registered by a library is not run.
     """
     code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except BrokenPipeError:
+        # the reader has gone (``mlid ... | head``): Python's own status for it, no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 120
     logging.shutdown()
     os._exit(code)
 

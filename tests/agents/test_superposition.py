@@ -25,7 +25,7 @@ def test_window_moments_equal_numpys(rows: np.ndarray) -> None:
     )
     np.testing.assert_allclose(var, rows.var(axis=0), rtol=1e-12)  # numpy's two-pass var
     scale = np.abs(w) @ np.abs(rows)  # the sum of the magnitudes: rounding is relative to it
-    assert np.all(np.abs(cross - w @ rows) <= 1e-13 * scale)
+    np.testing.assert_array_less(np.abs(cross - w @ rows), 1e-13 * scale)
 
 
 def test_window_moments_copy_other_layouts_and_refuse_bad_shapes(rows: np.ndarray) -> None:

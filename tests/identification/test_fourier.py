@@ -206,6 +206,12 @@ def test_matmul_twiddles_are_built_once_per_bins_and_read_only() -> None:
     assert _twiddles.cache_info().hits == 1 and _twiddles.cache_info().misses == 1
     w = _twiddles(N, (5, 6, 211))
     assert w.shape == (N, 6) and not w.flags.writeable
+    # A table above the bound (2^16 samples, 17 bins: 17 MB) is built for the call only.
+    long = np.random.default_rng(3).standard_normal(2**16)
+    kl = np.arange(1, 18)
+    got = dft_coefficients(long, kl, method="matmul")
+    assert _twiddles.cache_info().currsize == 1
+    assert_allclose(got, np.fft.rfft(long)[kl], atol=1e-10 * np.abs(got).max())
 
 
 def test_dft_of_a_broadcast_row_is_that_rows_for_every_run() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -304,11 +305,14 @@ def test_console_exit_flushes_everything_and_keeps_the_status(tmp_path: Path) ->
     # python -m mlid ends with os._exit after the sub-command: what it printed to a pipe
     # (block-buffered) and the file it wrote must all be there, and the status must be 0.
     out = tmp_path / "one.csv"
+    # without PYTHONUNBUFFERED (set on some machines), so that stdout is block-buffered
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
     proc = subprocess.run(
         [sys.executable, "-m", "mlid", "simulate", "--runs", "1", "--out", str(out)],
         capture_output=True,
         text=True,
         check=False,
+        env=env,
     )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
