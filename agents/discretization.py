@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
+
+from identification.lti import tf2ss
 
 __all__ = ["DelayedFilter", "foh_delay_discretize"]
 
@@ -121,7 +122,7 @@ def foh_delay_discretize(num: ArrayLike, den: ArrayLike, delay: float, dt: float
         raise ValueError(f"delay must be a finite number >= 0 s; got {delay}")
     if not np.isfinite(dt) or dt <= 0:
         raise ValueError(f"dt must be > 0 s; got {dt}")
-    A, B, C, D = scipy.signal.tf2ss(num, den)
+    A, B, C, D = tf2ss(num, den)  # scipy.signal.tf2ss's form, bit for bit
     B = B[:, 0]
     C = C[0]
     D_val = float(D[0, 0]) if np.size(D) else 0.0

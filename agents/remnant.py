@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
+
+from identification.lti import zoh_tf
 
 __all__ = ["REMNANT_DEN", "REMNANT_NUM", "remnant_filter", "unit_remnant"]
 
@@ -39,7 +40,8 @@ def remnant_filter(dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]
     b, a : ndarray
         Numerator and denominator in powers of ``z^-1`` (``scipy.signal.lfilter`` form).
     """
-    b, a, _ = scipy.signal.cont2discrete((REMNANT_NUM, REMNANT_DEN), dt, method="zoh")
+    # scipy.signal.cont2discrete(..., method="zoh"), bit for bit (identification.lti)
+    b, a = zoh_tf(REMNANT_NUM, REMNANT_DEN, dt)
     return np.asarray(b, dtype=float).ravel(), np.asarray(a, dtype=float).ravel()
 
 

@@ -42,7 +42,6 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from agents.closed_loop import slowest_time_constant
@@ -276,7 +275,9 @@ def ensemble_remnant_gain(
     steps = round(length / task.dt)
     impulse = np.zeros(steps)
     impulse[0] = 1.0
-    h_n = scipy.signal.lfilter(b_f, a_f, impulse)
+    from scipy.signal import lfilter  # here, not at import: 0.6 s
+
+    h_n = lfilter(b_f, a_f, impulse)
     period = task.target.period
     quiet = _quiet(task, run_in=0.0, measurement_time=period * np.ceil(length / period))
     h_n = np.r_[h_n, np.zeros(quiet.total_steps - steps)]

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
 from identification.compiled import read_only_float64
+from identification.lti import kaiser_lowpass
 
 __all__ = ["decimate_fir", "resample_poly_taps"]
 
@@ -52,7 +52,14 @@ def resample_poly_taps(
         h = np.array(window, dtype=float)
     else:
         max_rate = max(up, down)
-        h = scipy.signal.firwin(2 * 10 * max_rate + 1, 1.0 / max_rate, window=window)
+        numtaps, cutoff = 2 * 10 * max_rate + 1, 1.0 / max_rate
+        if isinstance(window, tuple) and len(window) == 2 and window[0] == "kaiser":
+            # scipy's firwin, bit for bit, without importing scipy.signal (identification.lti)
+            h = kaiser_lowpass(numtaps, cutoff, float(window[1]))
+        else:
+            import scipy.signal
+
+            h = scipy.signal.firwin(numtaps, cutoff, window=window)
     return h * up
 
 

@@ -82,7 +82,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import least_squares
 
 from identification.errors import InputError
 from identification.fit_engine import (
@@ -180,6 +179,8 @@ def fit_pilot_model(
 
     best = None
     for x in starts:
+        from scipy.optimize import least_squares  # here, not at import
+
         res = least_squares(
             fun,
             np.clip(x, lo, hi),

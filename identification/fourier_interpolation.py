@@ -67,7 +67,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
 
 from identification.fourier_errors import (
     ForcingFrequencyError,
@@ -137,6 +136,8 @@ def interpolation_weights(
         w[np.arange(nd), np.argmin(np.abs(xd[:, None] - xs[None, :]), axis=1)] = 1.0
         return w
     if method == "cubic":
+        from scipy.interpolate import CubicSpline  # here, not at import
+
         return CubicSpline(xs, np.eye(ns), axis=0, extrapolate=True)(xd)
     if method != "linear":
         raise FourierIdentificationError(

@@ -24,7 +24,6 @@ from typing import Any, Literal
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from identification.compiled import read_only_float64
 from identification.errors import InputError
@@ -223,6 +222,8 @@ def crossover_of(
     if log_mag(a) == 0.0:
         s_c = a
     else:
+        from scipy.optimize import brentq  # here, not at import
+
         s_c = brentq(log_mag, a, b, xtol=xtol)
     w_c = float(np.exp(s_c))
     phase_c = float(np.angle(np.asarray(L(np.array([w_c])))[0]))  # the wrap makes any branch do

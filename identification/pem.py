@@ -36,8 +36,6 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from identification.arx import ArxModel, arx_fit, simulated_vaf
@@ -239,7 +237,8 @@ class _PemProblem:
 
     def _parts(self, th: NDArray[np.float64]) -> tuple:
         A, be, bx, C, D, F = self.unpack(th)
-        lf = scipy.signal.lfilter
+        from scipy.signal import lfilter as lf  # here, not at import: 0.6 s
+
         we = lf(be, F, self.ek)
         wx = lf(bx, F, self.xk)
         v = lf(A, [1.0], self.u) - we - wx
@@ -258,7 +257,8 @@ class _PemProblem:
 
     def jac(self, th: NDArray[np.float64]) -> NDArray[np.float64]:
         _, _, _, C, D, F, we, wx, v, eps = self._parts(th)
-        lf = scipy.signal.lfilter
+        from scipy.signal import lfilter as lf  # here, not at import: 0.6 s
+
         n = self.u.size
         cols = []
 
@@ -322,7 +322,8 @@ def _initial_theta(
         return np.r_[be, bx, f[1:]]
     d = np.zeros(o.nd)
     if o.nd:
-        lf = scipy.signal.lfilter
+        from scipy.signal import lfilter as lf  # here, not at import: 0.6 s
+
         v = u - lf(np.r_[np.zeros(o.nk_e), be], f, e) - lf(np.r_[np.zeros(o.nk_x), bx], f, -x)
         v = v[o.max_lag :]
         reg = -np.column_stack([v[o.nd - i - 1 : v.size - i - 1] for i in range(o.nd)])
@@ -413,7 +414,9 @@ def pem_fit(
     N = u_.size - o.max_lag
     prob = _PemProblem(u_, e_, -x_, o)
     th0 = _initial_theta(u_, e_, x_, dt, s, o, init)
-    sol = scipy.optimize.least_squares(
+    from scipy.optimize import least_squares  # here, not at import
+
+    sol = least_squares(
         prob.fun, th0, jac=prob.jac, method="lm", x_scale="jac", max_nfev=max_nfev
     )
     th = sol.x

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import SignalError, as_signal, check_not_constant, check_same_shape
@@ -293,7 +292,8 @@ class PolynomialModel:
         be = np.concatenate([np.zeros((*self.Be.shape[:-1], self.nk_e)), self.Be], axis=-1)
         bx = np.concatenate([np.zeros((*self.Bx.shape[:-1], self.nk_x)), self.Bx], axis=-1)
         m = max(den.shape[-1], be.shape[-1], bx.shape[-1]) - 1
-        lf = scipy.signal.lfilter
+        from scipy.signal import lfilter as lf  # here, not at import: 0.6 s
+
         batch = den.ndim > 1
         if batch and (e_arr.ndim != 2 or e_arr.shape[0] != den.shape[0]):
             raise SignalError(
@@ -363,7 +363,8 @@ def _with_initial_conditions(
     ``t = 0 .. m-1``; the ``m`` weights per run are the least-squares solution by QR of
     ``[G^T | u - y]``: ``c = R11^-1 r12``. Runs whose model diverged keep ``y``.
     """
-    lf = scipy.signal.lfilter
+    from scipy.signal import lfilter as lf  # here, not at import: 0.6 s
+
     batch = den.ndim > 1
     n = y.shape[-1]
     imp = np.zeros((m, n))

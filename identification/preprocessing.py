@@ -21,7 +21,6 @@ from fractions import Fraction
 from typing import Any, NamedTuple
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import SignalError
@@ -30,6 +29,7 @@ from identification.episode import Episode
 from identification.errors import InputError
 from identification.fourier_errors import FourierIdentificationError
 from identification.input_lines import input_frequencies
+from identification.lti import kaiser_lowpass
 
 __all__ = [
     "PreparedEpisode",
@@ -235,7 +235,7 @@ def anti_alias_filter(up: int, down: int, cutoff: float) -> NDArray[np.float64] 
         taps = np.zeros(2 * half_len + 1)
         taps[half_len] = 1.0
         return taps
-    return scipy.signal.firwin(2 * half_len + 1, f_c, window=("kaiser", 5.0))
+    return kaiser_lowpass(2 * half_len + 1, f_c, 5.0)  # scipy's firwin, bit for bit
 
 
 def check_cutoff(cutoff: Any) -> float:
@@ -371,6 +371,8 @@ def resample_signals(
 
 def _resample_poly(v: NDArray[np.float64], up: int, down: int, window: Any) -> NDArray[np.float64]:
     """``scipy.signal.resample_poly`` along the last axis, in ``v``'s memory order."""
+    import scipy.signal  # here: its import costs 0.6 s, and a study never resamples by it
+
     if v.ndim == 2 and v.flags.f_contiguous and not v.flags.c_contiguous:
         # Time-major memory (as simulations record it): filter along the contiguous axis.
         return scipy.signal.resample_poly(v.T, up, down, axis=0, window=window).T

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.stats
 from numpy.typing import ArrayLike, NDArray
 
 from identification.errors import InputError
@@ -110,6 +109,8 @@ def whiteness_test(residuals: ArrayLike, max_lag: int = 25, alpha: float = 0.01)
     acov = np.fft.irfft(np.abs(spec) ** 2, nfft, axis=-1)[..., : m + 1]
     r = acov[..., 1:] / acov[..., :1]
     lags = np.arange(1, m + 1)
+    import scipy.stats  # here, not at import
+
     bound = float(scipy.stats.norm.ppf(1 - alpha / 2) / np.sqrt(n))
     q = n * (n + 2) * np.sum(r**2 / (n - lags), axis=-1)
     pv = scipy.stats.chi2.sf(q, m)

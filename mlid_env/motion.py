@@ -31,11 +31,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from identification.checks import check_number
 from identification.errors import InputError
+from identification.lti import tf2ss
 
 __all__ = ["DiscreteMotion", "MotionError", "Washout"]
 
@@ -180,7 +180,7 @@ class DiscreteMotion:
         if washout is None:
             return cls(float(gain), float(dt))
         A_r, B_r, c_r, d_r = plant.rate_state_space()
-        A_w, B_w, C_w, D_w = scipy.signal.tf2ss(*washout.polynomials)
+        A_w, B_w, C_w, D_w = tf2ss(*washout.polynomials)
         B_w, C_w, D_w = B_w[:, 0], C_w[0], float(D_w[0, 0])
         nr, nw = A_r.shape[0], A_w.shape[0]
         n = nr + nw

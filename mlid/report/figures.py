@@ -376,7 +376,8 @@ _PRELOADED: list[bool] = []
 
 
 def preload_matplotlib() -> None:
-    """Import and set up what drawing needs (matplotlib's ``Figure``, the Agg backend, fonts).
+    """Import and set up what drawing needs (matplotlib's ``Figure``, the Agg backend, fonts),
+    and ``scipy.stats`` for the report's tables.
 
     For a caller with idle time before the report, e.g. a thread started while the study's
     chunks run (``mlid reproduce`` does so when the first chunk is stored), named
@@ -387,6 +388,7 @@ def preload_matplotlib() -> None:
         return
     import io
 
+    import scipy.stats  # noqa: F401  (the tables' ANOVA: 0.3 s, nothing in a study imports it)
     from matplotlib.figure import Figure
 
     # One small figure drawn to memory: fonts, text layout and the PNG writer are set up
