@@ -109,21 +109,22 @@ def _executor(args: argparse.Namespace) -> Any:
 
 
 def _preload(chunks: int, workers: int | None = None) -> Any:
-    """An ``on_chunk`` callback that imports matplotlib in a thread once a worker has no
-    chunk left to take, while this process waits for the others (the report then starts
-    drawing at once).
+    """An ``on_chunk`` callback that imports what the report needs (matplotlib, scipy.stats)
+    in a thread near the study's end, while this process waits for the last chunks (the
+    report then starts drawing at once).
 
-    That is after ``chunks - workers + 1`` chunks are stored (one per core by default): from
-    then on a core is idle until the last chunk arrives, and the import (0.8 s of CPU) runs
-    there instead of taking its time from the workers, as it did when it started with the
-    first chunk. A resumed study may compute fewer chunks than that: the report then
-    imports matplotlib itself.
+    That is once ``workers + 1`` chunks are left (one worker per core by default): the
+    import (1.3 s of CPU) then overlaps the last chunks and the idle core of the last one.
+    Started with the first chunk, it took its time from the workers; started when only the
+    last chunks were left, it was not done when they were, and the report waited for it
+    (measured: report 1.9-2.3 s, against 1.1-1.6 s). A resumed study may compute fewer
+    chunks than the threshold: the report then imports them itself.
     """
     import threading
 
     from mlid.report.figures import PRELOAD_THREAD, preload_matplotlib
 
-    threshold = max(1, chunks - (workers or os.cpu_count() or 1) + 1)
+    threshold = max(1, chunks - (workers or os.cpu_count() or 1) - 1)
     stored: list[int] = []
     started: list[threading.Thread] = []
 

@@ -1,4 +1,4 @@
-"""mlid reproduce imports matplotlib for the report once a core has no chunk left."""
+"""mlid reproduce imports the report's modules once workers + 1 chunks are left."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ import mlid.report.figures
 from mlid.cli.reproduce import _preload
 
 
-@pytest.mark.parametrize(("chunks", "workers", "first"), [(10, 2, 9), (10, 4, 7), (1, 2, 1)])
-def test_the_preload_starts_when_a_worker_runs_out_of_chunks(
+@pytest.mark.parametrize(
+    ("chunks", "workers", "first"), [(10, 2, 7), (10, 4, 5), (3, 2, 1), (1, 2, 1)]
+)
+def test_the_preload_starts_when_workers_plus_one_chunks_are_left(
     monkeypatch: pytest.MonkeyPatch, chunks: int, workers: int, first: int
 ) -> None:
     started = threading.Event()
