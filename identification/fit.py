@@ -177,10 +177,10 @@ def fit_pilot_model(
     def jac(x: NDArray) -> NDArray:
         return residuals_and_jacobian(x[None], p, row, tv1, tv2)[1][0]
 
+    from scipy.optimize import least_squares  # here, not at import: a study never calls it
+
     best = None
     for x in starts:
-        from scipy.optimize import least_squares  # here, not at import
-
         res = least_squares(
             fun,
             np.clip(x, lo, hi),

@@ -8,7 +8,9 @@ discretisation), the zero-order-hold discretisation of the remnant filter of Eq.
 the Kaiser-window lowpass of the ARX resampling (Sec. IV.D). They are written here with
 scipy's own arithmetic, operation for operation, so the results are scipy's bit for bit
 (tested against ``scipy.signal`` in ``tests/identification/test_lti.py``); every other use
-of ``scipy.signal`` in the package imports it where it is called.
+of ``scipy.signal`` in the package imports it where it is called. The arithmetic is float64
+whatever the inputs' type (scipy keeps float32), and an empty numerator is a zero gain, not
+scipy's null system; neither occurs in the package.
 """
 
 from __future__ import annotations

@@ -380,7 +380,7 @@ def preload_matplotlib() -> None:
     and ``scipy.stats`` for the report's tables.
 
     For a caller with idle time before the report, e.g. a thread started while the study's
-    chunks run (``mlid reproduce`` does so when the first chunk is stored), named
+    chunks run (``mlid reproduce`` starts one once ``workers + 1`` chunks are left), named
     :data:`PRELOAD_THREAD` so that :func:`draw_figures` waits for it before it forks. Done
     once per process: later calls return at once.
     """

@@ -19,6 +19,11 @@ _TFS = [
     ((0.0, 0.0, 3.0, 1.0), (0.0, 2.0, 3.0, 1.0)),
     ((1e-16, 1.0, 2.0), (1.0, 3.0, 2.0)),
     ((3.0, -1.0, 0.5), (7.0, 2.0, 0.3, 0.01)),
+    # the vestibular path with Km = 0 or tau_v1 = 0, a first- and a second-order washout
+    ((0.0, 0.0, 0.0), (0.5, 1.0, 1.0)),
+    ((0.0, 2.0, 0.0), (0.5, 1.0, 1.0)),
+    ((1.0, 0.0), (1.0, 0.5)),
+    ((1.0, 0.0, 0.0), (1.0, 1.4, 1.0)),
 ]
 
 
@@ -40,7 +45,7 @@ def test_tf2ss_is_scipys(num, den) -> None:
 
 
 @pytest.mark.parametrize("dt", [0.01, 1 / 60, 0.05])
-@pytest.mark.parametrize(("num", "den"), [_TFS[0], _TFS[1], _TFS[5], _pilot_tf()])
+@pytest.mark.parametrize(("num", "den"), [_TFS[0], _TFS[1], _TFS[2], _TFS[5], _pilot_tf()])
 def test_zoh_tf_is_scipys_cont2discrete(num, den, dt) -> None:
     b, a, step = scipy.signal.cont2discrete((num, den), dt, method="zoh")
     got_b, got_a = zoh_tf(num, den, dt)
@@ -69,3 +74,17 @@ def test_bad_arguments_are_refused_by_name() -> None:
         kaiser_lowpass(200, 0.1, 5.0)
     with pytest.raises(ValueError, match=r"cutoff must lie in \(0, 1\)"):
         kaiser_lowpass(201, 1.0, 5.0)
+
+
+@pytest.mark.parametrize("window", [("kaiser", 5), ("kaiser", 5.0), "hamming"])
+def test_resample_poly_taps_are_scipys_with_any_window(window) -> None:
+    from identification.decimation import resample_poly_taps
+    from identification.preprocessing import anti_alias_filter
+
+    max_rate = 5
+    want = scipy.signal.firwin(2 * 10 * max_rate + 1, 1.0 / max_rate, window=window)
+    np.testing.assert_array_equal(resample_poly_taps(1, 5, window), want)
+    # the anti-aliasing design with up > 1 (its cutoff is then 1 / up)
+    np.testing.assert_array_equal(
+        anti_alias_filter(3, 2, 2.0), scipy.signal.firwin(61, 1 / 3, window=("kaiser", 5.0))
+    )
