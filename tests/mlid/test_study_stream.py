@@ -13,6 +13,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import gc
 import threading
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -133,12 +134,26 @@ def test_resumed_study_gives_the_same_summary(study, tmp_path: Path) -> None:
     _assert_same(result.runs, study[1].runs)
 
 
-def test_no_chunk_is_held_while_the_study_runs(tmp_path: Path) -> None:
+def test_no_chunk_is_held_while_the_study_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # With one worker thread, at most the chunk being computed is alive when one is stored;
-    # the finished ones are taken into the summary (or are on disk) and dropped.
+    # the finished ones are taken into the summary (or are on disk) and dropped. The runs
+    # objects are counted through weak references taken as each is made: gc.get_objects(),
+    # called here while the worker thread builds a tuple, can hand out that tuple half built
+    # and make CPython raise SystemError in the worker (seen in CI).
+    made: list[weakref.ref[StudyRuns]] = []  # (a WeakSet would hash the runs' arrays)
+    init = StudyRuns.__init__
+
+    def counted(self: StudyRuns, *args: Any, **kwargs: Any) -> None:
+        init(self, *args, **kwargs)
+        made.append(weakref.ref(self))
+
+    monkeypatch.setattr(StudyRuns, "__init__", counted)
+
     def live() -> int:
         gc.collect()
-        return sum(isinstance(o, StudyRuns) for o in gc.get_objects())
+        return sum(r() is not None for r in made)
 
     before = live()
     seen: list[int] = []
