@@ -152,11 +152,6 @@ def noise_settle_time(
     return _round_up(need - task.run_in)
 
 
-def _column_var(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Variance of each column of a time-major ``(samples, runs)`` array, in one pass."""
-    return window_moments(x, np.zeros(x.shape[0]))[1]
-
-
 def remnant_gains(
     u_f: NDArray[np.float64],
     u_n0: NDArray[np.float64],
@@ -206,7 +201,7 @@ def remnant_gains(
     # One pass per signal: the variances and the covariance with uf (agents.superposition).
     _, var_un, cross = window_moments(u_n0, uf)
     if definition == "n":
-        var_n0 = _column_var(n0)
+        var_n0 = window_moments(n0)[1]
         a = var_n0 - r * var_un
         if np.any(a <= 0):
             reach = var_n0 / var_un

@@ -24,33 +24,34 @@ __all__ = ["scale_and_shift", "window_moments"]
 
 
 def window_moments(
-    x: NDArray[np.float64], w: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    x: NDArray[np.float64], w: NDArray[np.float64] | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
     """Each run's mean, variance and product sum with ``w`` over the window, in one pass.
 
     Parameters
     ----------
     x : ndarray, shape (samples, runs)
         Time-major signals (copied first if not C-contiguous float64).
-    w : ndarray, shape (samples,)
-        The weights of the product sum.
+    w : ndarray, shape (samples,), optional
+        The weights of the product sum (none is formed without them).
 
     Returns
     -------
     mean, var, cross : ndarray, shape (runs,)
         ``x.mean(0)``; ``sum(x**2, 0) / samples - mean**2`` (the population variance, as
-        :func:`agents.simulation.remnant_gains` takes it); ``w @ x``.
+        :func:`agents.simulation.remnant_gains` takes it); ``w @ x`` (None without ``w``).
     """
-    xs, ws = read_only_float64(x), read_only_float64(w)
+    xs = read_only_float64(x)
+    ws = read_only_float64(np.zeros(xs.shape[0] if xs.ndim == 2 else 0) if w is None else w)
     if xs.ndim != 2 or ws.shape != (xs.shape[0],):
         raise ValueError(
             f"x must be (samples, runs) and w (samples,); got {xs.shape} and {ws.shape}"
         )
     s1, s2, sw = (np.empty(xs.shape[1]) for _ in range(3))
-    _moments(xs, ws, s1, s2, sw)
+    _moments(xs, ws, w is not None, s1, s2, sw)
     n = xs.shape[0]
     mean = s1 / n
-    return mean, s2 / n - mean**2, sw
+    return mean, s2 / n - mean**2, sw if w is not None else None
 
 
 def scale_and_shift(
@@ -97,6 +98,7 @@ def scale_and_shift(
 def _moments(
     x: NDArray[np.float64],
     w: NDArray[np.float64],
+    cross: bool,
     s1: NDArray[np.float64],
     s2: NDArray[np.float64],
     sw: NDArray[np.float64],
@@ -112,7 +114,8 @@ def _moments(
             v = x[k, r]
             s1[r] += v
             s2[r] += v * v
-            sw[r] += wk * v
+            if cross:
+                sw[r] += wk * v
 
 
 @numba.njit(cache=True, nogil=True)

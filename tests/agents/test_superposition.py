@@ -26,6 +26,11 @@ def test_window_moments_equal_numpys(rows: np.ndarray) -> None:
     np.testing.assert_allclose(var, rows.var(axis=0), rtol=1e-12)  # numpy's two-pass var
     scale = np.abs(w) @ np.abs(rows)  # the sum of the magnitudes: rounding is relative to it
     np.testing.assert_array_less(np.abs(cross - w @ rows), 1e-13 * scale)
+    # without weights: the same mean and variance, and no product sum
+    alone = window_moments(rows)
+    np.testing.assert_array_equal(alone[0], mean)
+    np.testing.assert_array_equal(alone[1], var)
+    assert alone[2] is None
 
 
 def test_window_moments_copy_other_layouts_and_refuse_bad_shapes(rows: np.ndarray) -> None:
